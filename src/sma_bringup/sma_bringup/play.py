@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import gc
 import itertools
-import signal
 import sys
 import threading
 import time
@@ -27,6 +26,7 @@ from sma_bringup.bag.errors import BagError
 from sma_bringup.bag.reader import BagReader
 from sma_bringup.bag.schedule import PlaybackSchedule
 from sma_bringup.record import split_ros_args
+from sma_kinematics.runtime import StopSignals
 
 PROG = 'play'
 #: After a publisher sees its subscribers, the subscribers' side of the DDS match may still be
@@ -180,13 +180,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from sma_bringup.bag.ros import message_class, to_rclpy
 
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = StopSignals().install()
     ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))[1]
     rclpy.init(args=[PROG, *ros_args],
                signal_handler_options=SignalHandlerOptions.NO)

@@ -6,8 +6,11 @@ reliable, transient-local only if every publisher is), takes the serialised mess
 deserialising them, and writes them from a separate thread into ``DIR/DIR_0.mcap``. The run
 counts as started -- the line ``[record] ready`` is printed -- only once every requested topic
 is subscribed and matched to the publishers seen, so that messages published after that line
-are recorded. SIGINT or SIGTERM ends the run cleanly: the queue is drained, the MCAP summary and
-``metadata.yaml`` are written, and a line per topic reports messages received and written.
+are recorded. While some requested topics have no publisher yet but every other one is matched,
+the line ``[record] matched: ...; still without publishers: TOPICS`` says so (a scenario that
+publishes the last topic can start on it). SIGINT or SIGTERM ends the run cleanly: the queue
+is drained, the MCAP summary and ``metadata.yaml`` are written, and a line per topic reports
+messages received and written.
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import queue
-import signal
 import sys
 import threading
 import time
@@ -25,6 +27,7 @@ from typing import Any, Sequence
 from sma_bringup.bag import qos as bq
 from sma_bringup.bag.errors import BagError
 from sma_bringup.bag.writer import DEFAULT_PRESET, PRESETS, BagWriter
+from sma_kinematics.runtime import StopSignals
 
 PROG = 'record'
 #: Subscription history depth: big enough to ride out a chunk compression on the writer.
@@ -204,8 +207,14 @@ class Recorder:
             return False
         if self.requested is None and not self._subs:
             return False
-        return all(sub.get_publisher_count() >= self._expected_publishers[name]
-                   for name, sub in self._subs.items())
+        return self.check_matched()
+
+    def check_matched(self) -> bool:
+        """Whether every topic subscribed so far is matched to the publishers it was seen with
+        (requested topics without publishers yet aside: see :meth:`missing`)."""
+        return bool(self._subs) and all(
+            sub.get_publisher_count() >= self._expected_publishers[name]
+            for name, sub in self._subs.items())
 
     def missing(self) -> list[str]:
         """Requested topics without a subscription yet."""
@@ -359,13 +368,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
     sink = BagSink(writer, args.max_cache_size, args.flush_interval)
-    stop = threading.Event()
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = StopSignals().install()
     ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))[1]
     rclpy.init(args=[PROG, *ros_args],
                signal_handler_options=SignalHandlerOptions.NO)
@@ -384,6 +387,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         next_discovery = 0.0
         ready_at = None
         matched_at = None
+        partial: tuple[tuple[str, ...], float] | None = None   # (missing topics, matched since)
+        partial_said: tuple[str, ...] = ()
         last_wait_note = time.monotonic()
         while not stop.is_set():
             now = time.monotonic()
@@ -398,10 +403,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                     ready_at = time.monotonic()
                     print(f'[{PROG}] ready: recording {len(recorder.stats)} topic(s)',
                           flush=True)
-                elif now - last_wait_note > 5.0:
-                    last_wait_note = now
-                    print(f'[{PROG}] still waiting for: '
-                          f'{", ".join(recorder.missing()) or "publisher matching"}', flush=True)
+                else:
+                    missing = tuple(recorder.missing())
+                    if not missing or not recorder.check_matched():
+                        partial = None
+                    elif partial is None or partial[0] != missing:
+                        partial = (missing, now)
+                    elif missing != partial_said and now - partial[1] >= READY_SETTLE:
+                        # a graph whose last publisher starts only once the others are
+                        # recorded (the sim runner's scenario node) waits for this line
+                        partial_said = missing
+                        print(f'[{PROG}] matched: recording {len(recorder.stats)} topic(s); '
+                              f'still without publishers: {", ".join(missing)}', flush=True)
+                    if now - last_wait_note > 5.0:
+                        last_wait_note = now
+                        print(f'[{PROG}] still waiting for: '
+                              f'{", ".join(missing) or "publisher matching"}', flush=True)
             if sink.error is not None:
                 print(f'{PROG}: error: writing failed: {sink.error}', file=sys.stderr)
                 break

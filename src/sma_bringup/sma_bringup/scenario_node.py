@@ -109,21 +109,25 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=[PROG, *ros_args])
-    node = None
-    try:
-        node = ScenarioPublisher(scenario, args.wait_for_subscribers, args.exit_at_end,
-                                 args.min_subscribers)
-        while rclpy.ok() and node.exit_code is None:
-            rclpy.spin_once(node, timeout_sec=0.1)
-        return node.exit_code or 0
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    from sma_kinematics.runtime import StopSignals
+
+    with StopSignals() as stop:
+        rclpy.init(args=[PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+        node = None
+        try:
+            node = ScenarioPublisher(scenario, args.wait_for_subscribers, args.exit_at_end,
+                                     args.min_subscribers)
+            while not stop.is_set() and rclpy.ok() and node.exit_code is None:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            return node.exit_code or 0
+        except ExternalShutdownException:
+            return 0
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def _make_node_class():

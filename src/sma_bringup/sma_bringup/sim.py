@@ -27,7 +27,6 @@ import argparse
 import math
 import os
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,11 +35,12 @@ from typing import Any, Sequence
 import yaml
 
 from sma_bringup.runner import (ChildSpec, RunnerError, Supervisor, claim_domain_id,
-                                describe_exit, install_stop_handlers, restore_handlers,
+                                describe_exit,
                                 ros_environment)
 from sma_bringup.scenarios import ScenarioError, make_scenario
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import DEFAULT_ROBOT, SHIPPED_ROBOTS, load_robot
+from sma_kinematics.runtime import StopSignals
 
 PROG = 'sim'
 READY_TIMEOUT = 60.0          # s per stage; the machine may be loaded
@@ -189,8 +189,7 @@ def run(opts: SimOptions, out: Any = None) -> int:
     sup.say(f'robot {description.id!r}, domain {domain}, discovery '
             f'{env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "(DDS default)")}, parameters '
             f'{str(params) if params else "(none)"}')
-    stop = threading.Event()
-    previous = install_stop_handlers(stop)
+    stop = StopSignals().install()
     probe: GraphProbe | None = None
     reason = ''
     failed = False
@@ -222,9 +221,14 @@ def run(opts: SimOptions, out: Any = None) -> int:
                 'record', 'sma_bringup', 'record',
                 ('-o', str(opts.record), '--topics', *topics, '--custom-data',
                  *(f'{k}={v}' for k, v in custom.items())), stop_timeout=30.0))
-            if scenario is None or 'setpoint/sections' not in topics:
-                sup.wait_until(lambda: rec.matches(r'\[record\] ready'), wait,
-                               'the recorder', probe.spin, stop.is_set)
+            # the scenario starts once the recorder records everything else (it publishes
+            # setpoint/sections, so the recorder cannot be 'ready' before it runs) and then
+            # waits for the recorder's subscription to setpoint/sections too
+            ready = r'\[record\] ready'
+            if scenario is not None and 'setpoint/sections' in topics:
+                ready += r'|\[record\] matched: .* without publishers: /setpoint/sections\s*$'
+            sup.wait_until(lambda: rec.matches(ready), wait, 'the recorder', probe.spin,
+                           stop.is_set)
         if scenario is not None:
             subscribers = 2 if (opts.record is not None and 'setpoint/sections' in topics) \
                 else 1
@@ -264,7 +268,7 @@ def run(opts: SimOptions, out: Any = None) -> int:
         if probe is not None:
             probe.close()
         codes = sup.stop_all(STOP_ORDER)
-        restore_handlers(previous)
+        stop.restore()
         if claim is not None:
             claim.close()
     bad = {n: c for n, c in codes.items() if c != 0 and not (n == 'scenario' and c == 0)}

@@ -128,6 +128,35 @@ def test_all_discovers_topics_that_appear_later(ros_graph, tmp_path):
 
 
 @pytest.mark.graph
+@pytest.mark.timeout(60)
+def test_matched_line_before_the_last_topic_has_a_publisher(ros_graph, tmp_path):
+    """Every message of the topics that have publishers is recorded from the 'matched' line
+    on, and 'ready' follows once the missing topic's publisher appears (the sim runner starts
+    its scenario, the publisher of setpoint/sections, on that line)."""
+    node = ros_graph.node('talker')
+    early = node.create_publisher(String, 'early', 10)
+    bag = tmp_path / 'partial'
+    proc = _record(ros_graph, bag, '--topics', 'early', 'late')
+    proc.wait_for_output(r'(?m)\[record\] matched: recording 1 topic\(s\); still without '
+                         r'publishers: /late$', timeout=30)
+    assert '[record] ready' not in proc.output()
+    for i in range(5):
+        early.publish(String(data=f'e{i}'))
+        ros_graph.spin_for(0.01)
+    late = node.create_publisher(String, 'late', 10)
+    proc.wait_for_output(r'\[record\] ready: recording 2 topic', timeout=30)
+    late.publish(String(data='l0'))
+    ros_graph.spin_for(0.3)
+    assert proc.stop() == 0, proc.log_path.read_text()
+    with Reader(bag) as reader:
+        got = {}
+        for conn, _t, raw in reader.messages():
+            got.setdefault(conn.topic, []).append(TYPESTORE.deserialize_cdr(raw, conn.msgtype))
+    assert [m.data for m in got['/early']] == [f'e{i}' for i in range(5)]
+    assert [m.data for m in got['/late']] == ['l0']
+
+
+@pytest.mark.graph
 @pytest.mark.timeout(30)
 def test_existing_output_exits_2(ros_graph, tmp_path):
     bag = tmp_path / 'taken'

@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import array
 import math
-import signal
 import sys
 import threading
 from dataclasses import dataclass, replace
@@ -74,7 +73,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import JointState
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import load_robot
-from sma_kinematics.runtime import EXECUTORS, freeze_heap, make_executor
+from sma_kinematics.runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -1235,13 +1234,18 @@ def main(args: list[str] | None = None) -> int:
     if '-h' in user or '--help' in user:
         print(USAGE, end='')
         return 0
-    try:
-        # own signal handling: the context must outlive Ctrl-C for the final zero command
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.RCLError as exc:                 # unparsable --ros-args
-        print(f'{NODE_NAME}: error: {exc}'.splitlines()[0], file=sys.stderr)
-        return EXIT_BAD_CONFIG
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    with StopSignals() as stop:
+        try:
+            # own signal handling: the context must outlive Ctrl-C for the final zero command
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except _rclpy.RCLError as exc:                 # unparsable --ros-args
+            print(f'{NODE_NAME}: error: {exc}'.splitlines()[0], file=sys.stderr)
+            return EXIT_BAD_CONFIG
+        return _run(stop)
+
+
+def _run(stop: StopSignals) -> int:
+    """Create the node and spin it until ``stop`` is set; the exit code."""
     node = None
     executor = None
     helper = None
@@ -1256,17 +1260,17 @@ def main(args: list[str] | None = None) -> int:
         executor.add_node(node)
         helper = serve_autotune(node)
         freeze_heap()
-        while rclpy.ok():
+        while not stop.is_set() and rclpy.ok():
             try:
                 # bounded waits: a signal is acted on within SPIN_TIMEOUT even when no
                 # sample arrives (the events executor waits in C++)
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-            except (KeyboardInterrupt, ExternalShutdownException):
+            except ExternalShutdownException:
                 raise
             except Exception as exc:     # noqa: BLE001 -- backstop: keep spinning, safe
                 node._internal_error('executor', exc)
                 node._step_failed(None)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         pass
     finally:
         if helper is not None:

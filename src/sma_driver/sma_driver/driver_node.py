@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import array
 import math
-import signal
 import sys
 from typing import Any
 
@@ -34,7 +33,7 @@ from sensor_msgs.msg import JointState
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
 from sma_kinematics.robot_description import load_robot
-from sma_kinematics.runtime import make_executor
+from sma_kinematics.runtime import StopSignals, make_executor
 from sma_kinematics.transforms import tip_transform
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
@@ -661,42 +660,35 @@ def main(args: list[str] | None = None) -> int:
     """
     from rclpy.signals import SignalHandlerOptions
 
-    stop: list[int] = []
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop.append(signum)
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
+    with StopSignals() as stop:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        node = None
         try:
-            node = DriverNode()
-        except (RobotDescriptionError, DriverConfigError, KeyError,
-                rclpy.exceptions.ParameterException, ValueError, TypeError) as exc:
-            print(f'sma_driver: error: {exc}'.splitlines()[0], file=sys.stderr)
-            return EXIT_BAD_CONFIG
-        if node.config.autostart and not stop:
-            node.trigger_configure()
-            if node.configure_error:
-                print(f'sma_driver: error: {node.configure_error}'.splitlines()[0],
-                      file=sys.stderr)
+            try:
+                node = DriverNode()
+            except (RobotDescriptionError, DriverConfigError, KeyError,
+                    rclpy.exceptions.ParameterException, ValueError, TypeError) as exc:
+                print(f'sma_driver: error: {exc}'.splitlines()[0], file=sys.stderr)
                 return EXIT_BAD_CONFIG
-            if not stop:
-                node.trigger_activate()
-        executor = make_executor(node.config.executor)
-        executor.add_node(node)
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.release_hardware()
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+            if node.config.autostart and not stop.is_set():
+                node.trigger_configure()
+                if node.configure_error:
+                    print(f'sma_driver: error: {node.configure_error}'.splitlines()[0],
+                          file=sys.stderr)
+                    return EXIT_BAD_CONFIG
+                if not stop.is_set():
+                    node.trigger_activate()
+            executor = make_executor(node.config.executor)
+            executor.add_node(node)
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        except ExternalShutdownException:
+            pass
+        finally:
+            if node is not None:
+                node.release_hardware()
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

@@ -47,6 +47,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import (HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from rclpy.serialization import serialize_message
+from rclpy.signals import SignalHandlerOptions
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
@@ -62,12 +63,13 @@ from .messages import (REJECT_REASONS, InputRejected, PathBuffer, PoseBuffer, Se
                        WireStrainDecoder)
 from .parameters import descriptor as _descriptor
 from .robot_description import DEFAULT_ROBOT, RobotDescription, load_robot
-from .runtime import EXECUTORS, freeze_heap, make_executor
+from .runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
 from .serialized import SerializedMessage
 from .transforms import robot_transforms, sample_backbone
 
 NODE_NAME = 'sma_kinematics'
 WARN_THROTTLE = 2.0        # s, at most one input warning per this period
+SPIN_TIMEOUT = 0.5         # s, longest wait in spin_once: the reaction time to a signal
 TIMING_WINDOW = 1000       # callbacks whose processing times the diagnostics summarise
 #: Counters of the diagnostics: every reason an input is dropped, plus unexpected errors.
 DROP_REASONS = REJECT_REASONS + ('internal_error',)
@@ -400,28 +402,30 @@ class KinematicsNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the node; exit code 0 on Ctrl-C, 2 on a bad robot description or parameter."""
-    rclpy.init(args=args)
-    try:
-        node = KinematicsNode()
-    except (RobotDescriptionError, ValueError, TypeError, ParameterException) as exc:
-        text = ' '.join(str(exc).split())
-        print(f'{NODE_NAME}: error: {text}', file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return 2
-    executor = make_executor(node.config.executor)
-    executor.add_node(node)
-    # Everything alive now lives as long as the process: keep the collector off it.
-    freeze_heap()
-    try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    """Run the node; exit code 0 on Ctrl-C or SIGTERM, 2 on a bad robot description or
+    parameter."""
+    with StopSignals() as stop:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            node = KinematicsNode()
+        except (RobotDescriptionError, ValueError, TypeError, ParameterException) as exc:
+            text = ' '.join(str(exc).split())
+            print(f'{NODE_NAME}: error: {text}', file=sys.stderr, flush=True)
+            rclpy.try_shutdown()
+            return 2
+        executor = make_executor(node.config.executor)
+        executor.add_node(node)
+        # Everything alive now lives as long as the process: keep the collector off it.
+        freeze_heap()
+        try:
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        except ExternalShutdownException:
+            pass
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
     return 0
 
 

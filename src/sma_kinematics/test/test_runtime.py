@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import gc
+import os
+import signal
 
 import pytest
 import rclpy
 from rclpy.executors import Executor, SingleThreadedExecutor
 
-from sma_kinematics.runtime import EXECUTORS, freeze_heap, make_executor
+from sma_kinematics.runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
 
 
 def test_make_executor_builds_each_kind_on_the_given_context(context) -> None:
@@ -46,3 +48,13 @@ def test_freeze_heap_moves_live_objects_out_of_collections() -> None:
         gc.unfreeze()
     assert gc.get_freeze_count() == 0
     assert any(x is keep for x in gc.get_objects())
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_stop_signals_set_the_flag_instead_of_raising_and_restore_the_handlers(sig) -> None:
+    before = {s: signal.getsignal(s) for s in StopSignals.SIGNALS}
+    with StopSignals() as stop:
+        assert not stop.is_set()
+        os.kill(os.getpid(), sig)               # delivered before the next bytecode
+        assert stop.is_set() and stop.signum == sig
+    assert {s: signal.getsignal(s) for s in StopSignals.SIGNALS} == before

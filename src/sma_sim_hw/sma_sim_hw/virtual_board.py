@@ -25,7 +25,6 @@ import math
 import os
 import random
 import select
-import signal
 import sys
 import time
 import tty
@@ -35,6 +34,8 @@ from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+
+from sma_kinematics.runtime import StopSignals
 
 from . import board_protocol as bp
 
@@ -538,20 +539,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f'robot {args.robot!r}: {exc}')
     core = BoardCore(physics, limits, watchdog_ms=args.watchdog_ms, adc_bits=args.adc_bits,
                      firmware=args.firmware)
-    stop = {'flag': False}
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop['flag'] = True
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
+    stop = StopSignals().install()
 
     def log(text: str) -> None:
         print(f'virtual_board [{description.id}, {core.n} channels]: {text}', flush=True)
 
     try:
         run(core, PtyLink(args.link), FaultInjector(faults, args.seed),
-            lambda: stop['flag'], log)
+            stop.is_set, log)
     except OSError as exc:
         print(f'virtual_board: {exc}', file=sys.stderr)
         return 1
