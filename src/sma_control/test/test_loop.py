@@ -303,38 +303,50 @@ def sine_amplitude_ratio(fish, sensing, preheat: PreheatConfig, frequency: float
 
 @pytest.mark.timeout(240)
 def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_sensing):
-    """-3 dB bandwidth (amplitude ratio 0.707) of a ±20° sinusoidal central-angle command of
-    the head segment, swept on the simulator with the fish's pre-heating and with
-    ``PreheatConfig(enabled=False)``.
+    """Amplitude ratio of a ±20° sinusoidal central-angle command of the head segment, swept
+    on the simulator with the fish's pre-heating and with ``PreheatConfig(enabled=False)``.
 
     The fish paper reports that pre-heating doubles the bandwidth; the brief asks for 1.5x.
-    The simulator does not support it: the 50 mA floor warms a wire by about 1 K (31 mW
-    against ~28 mW/K of convection) and leaves a martensitic antagonist as taut as a cold one,
-    and the pulse's extra heat (0.5 A for 0.15 s) is about what the ramp from 10 % takes away
-    again; each half period starts from the same state either way. Asserted: pre-heating
-    costs no bandwidth, and the figures measured."""
-    freqs = np.array([0.35, 0.4, 0.45, 0.5, 0.55, 0.6])   # Hz
+    This physics gives less. What bounds the band is the antagonist cooling back through its
+    hysteresis (~0.9 s from 68 °C to M_s = 37 °C) before the pair may switch sides, which pre-heating
+    cannot shorten; the 50 mA floor warms a wire by about 1.5 K (31 mW against ~21 mW/K of
+    convection), far from A_s - 20 °C = 29 K, so it neither pre-warms the next pulling wire
+    nor keeps the two-way effect off (the simulator has no slack from it). What pre-heating
+    does give is the pulse: 0.5 A for 0.15 s heats the next wire by ~28 K at once, so above
+    0.5 Hz, where the PID alone starts every half period late, the wire still follows.
+
+    Asserted: the -3 dB band (first crossing of 0.707) is the same either way; the upper edge
+    of the band (last frequency at 0.707 or above) is higher with pre-heating; at 0.6 Hz the
+    amplitude with pre-heating is more than twice that without."""
+    freqs = np.array([0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65])   # Hz
     amplitude = math.radians(20.0)
     preheat = LoopConfig.from_description(fish, load_calibration=False).preheat
-    bandwidth = {}
+    half = 1.0 / math.sqrt(2.0)
+    ratios, first, upper = {}, {}, {}
     for name, cfg in (('preheat', preheat), ('off', PreheatConfig(enabled=False))):
         ratio = np.array([sine_amplitude_ratio(fish, fish_steady_sensing, cfg, f, amplitude)
                           for f in freqs])
-        below = np.flatnonzero(ratio < 1.0 / math.sqrt(2.0))
-        assert below.size and below[0] > 0, (name, ratio)
-        k = int(below[0])
-        bandwidth[name] = float(np.interp(1.0 / math.sqrt(2.0), ratio[[k, k - 1]],
-                                          freqs[[k, k - 1]]))
+        ratios[name] = ratio
+        below = np.flatnonzero(ratio < half)
+        above = np.flatnonzero(ratio >= half)
+        assert below.size and below[0] > 0 and above[-1] < freqs.size - 1, (name, ratio)
+        k, m = int(below[0]), int(above[-1])
+        first[name] = float(np.interp(half, ratio[[k, k - 1]], freqs[[k, k - 1]]))
+        upper[name] = float(np.interp(half, ratio[[m + 1, m]], freqs[[m + 1, m]]))
         print(f'amplitude ratio ({name}):', dict(zip(freqs.tolist(), np.round(ratio, 3).tolist())))
-    print('-3 dB bandwidth [Hz]:', bandwidth,
-          'ratio', bandwidth['preheat'] / bandwidth['off'])
-    # measured (first crossing of 0.707): 0.475 Hz with pre-heating, 0.481 Hz without, ratio
-    # 0.99 (without the setpoint lead: 0.395 / 0.394 Hz); the ratio with pre-heating is not
-    # monotone (0.65 at 0.5 Hz, 0.80 at 0.55 Hz). The paper's doubling (and the brief's 1.5)
-    # is not in this physics
-    assert 0.42 < bandwidth['preheat'] < 0.53
-    assert 0.42 < bandwidth['off'] < 0.53
-    assert bandwidth['preheat'] / bandwidth['off'] > 0.9
+    print('-3 dB bandwidth, first crossing [Hz]:', first,
+          'ratio', first['preheat'] / first['off'])
+    print('upper edge of the band [Hz]:', upper, 'ratio', upper['preheat'] / upper['off'])
+    # measured (seed 3): with pre-heating 0.97 (0.35 Hz) .. 0.76, 0.65 (0.5 Hz), 0.80, 0.70
+    # (0.6 Hz), 0.53; without 1.14 .. 0.89, 0.59 (0.5 Hz), 0.37, 0.25 (0.6 Hz), 0.03. First
+    # crossing 0.475 / 0.481 Hz (ratio 0.99); upper edge 0.595 / 0.481 Hz (ratio 1.24). The
+    # dip at 0.5 Hz with pre-heating: the antagonist relaxes just as the lead target turns,
+    # and one half period in two is lost
+    assert 0.42 < first['preheat'] < 0.53 and 0.42 < first['off'] < 0.53
+    assert first['preheat'] / first['off'] > 0.9
+    assert upper['preheat'] / upper['off'] > 1.15
+    at_06 = int(np.flatnonzero(np.isclose(freqs, 0.6))[0])
+    assert ratios['preheat'][at_06] > 2.0 * ratios['off'][at_06]
 
 
 # tendril, feed-forward ----------------------------------------------------------------------
