@@ -256,7 +256,7 @@ class ControllerNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         robot = self.declare_parameter('robot', 'goergen_3wire', _descriptor(
             'shipped robot id or robot description YAML path', _S, read_only=True)).value
-        self.executor_kind = self.declare_parameter('executor', 'single', _descriptor(
+        self.executor_kind = self.declare_parameter('executor', 'events', _descriptor(
             f'executor spinning the node, one of {EXECUTORS} (events: '
             'rclpy.experimental.EventsExecutor, lowest latency)', _S, read_only=True)).value
         if self.executor_kind not in EXECUTORS:
@@ -1201,7 +1201,7 @@ robots) or the feed-forward activation schedule (atbr_tendril).
 
 parameters (-p NAME:=VALUE):
   robot            shipped robot id (goergen_3wire, fish_3segment, atbr_tendril) or YAML path
-  executor         single (default) or events (rclpy.experimental.EventsExecutor)
+  executor         events (default, rclpy.experimental.EventsExecutor) or single
   control_rate     control steps per second [Hz] (wire_states decimated to it)
   kp, ti, td       PID gains [A per unit strain], [s] (ti 0 = no integral), [s]
   max_current      output limit of every wire [A] (never above the description limit)
