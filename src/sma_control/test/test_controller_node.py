@@ -336,6 +336,11 @@ def test_stale_wire_states_stop_commanding_then_resume(ros_graph, calibrations):
     probe.send_wires({'w1': 6.95})
     ros_graph.spin_until(lambda: probe.commands[-1][1][0] > 0.04, timeout=10.0,
                          message='w1 commanded')
+    # a loaded host can stall the driver past stale_timeout before the stop: the count grows
+    # by at least this stop's one event (the diagnostics are up to a second old)
+    ros_graph.spin_until(lambda: probe.status() is not None, timeout=5.0,
+                         message='controller diagnostics')
+    stale_before = int(values(probe.status())['stale_events'])
     assert drv.stop() == 0
     t_stop = time.monotonic()
     ros_graph.spin_until(
@@ -354,7 +359,8 @@ def test_stale_wire_states_stop_commanding_then_resume(ros_graph, calibrations):
     assert not [t for t, _ in probe.commands if t > quiet_since], 'commands while stale'
     assert ctl.alive()
     st = probe.status()
-    assert 'stale' in st.message and values(st)['stale_events'] == '1', values(st)
+    assert 'stale' in st.message and int(values(st)['stale_events']) >= stale_before + 1, \
+        values(st)
 
     ros_graph.start('sma_driver', 'driver', params={'robot': 'goergen_3wire',
                                                     'publish_rate': DRIVER_RATE})
