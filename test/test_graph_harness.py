@@ -12,6 +12,7 @@ from conftest import NodeProcess, RosGraph
 
 TALKER = textwrap.dedent('''
     import rclpy
+    from rclpy.executors import ExternalShutdownException
     from std_msgs.msg import Float64MultiArray
     rclpy.init()
     node = rclpy.create_node('talker')
@@ -21,7 +22,8 @@ TALKER = textwrap.dedent('''
     node.create_timer(0.05, tick)
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
+        # rclpy's SIGINT handler shuts the context down; the signal surfaces as either
         pass
     finally:
         node.destroy_node()

@@ -42,6 +42,7 @@ from sma_kinematics.mappings import wire_strains
 from .allocation import PairAllocator, clamp_section, passive_limit_factor
 from .errors import CalibrationError, ControlConfigError, SetpointError
 from .feedforward import FeedForwardConfig, TendrilModel
+from .lead import SetpointLead
 from .pid import Pid, PidConfig
 from .preheat import PreheatConfig, WirePreheater
 from .self_sensing import PairBending, SelfSensing
@@ -101,17 +102,19 @@ class LoopConfig:
         [Ω] a pulling wire's resistance must pass its target by before its feed-forward
         switches between the heating and the cooling branch.
     setpoint_lead : float
-        [s] phase lead for moving targets, against the wires' thermal lag; 0 = off. An
+        [s] phase lead for moving targets, against the wires' thermal lag; 0 = off
+        (:class:`~sma_control.lead.SetpointLead`: rates between successive section
+        setpoints, lapsing when no setpoint comes within twice the last interval). An
         antagonistic pair tracks its bending target extrapolated this far at the target's
         low-passed rate (swim patterns: the wires lag their command by ~100 deg at 0.5 Hz),
         clipped to the section's reach. A three-wire section's wire targets are extrapolated
-        this far along the rate of its last two section setpoints (the tip circle); that rate
-        lapses when no new setpoint comes within twice the last interval.
+        this far along the rate of its last two section setpoints (the tip circle), by at
+        most ``lead_limit``.
     lead_filter : float
         Time constant [s] of the low-pass on a pair target's rate.
     lead_max_rate : float
-        [rad/s] a pair target moving faster than this between two ticks jumped (a step): no
-        lead.
+        [rad/s] a pair target moving faster than this between two setpoints jumped (a step):
+        no lead.
     thermal_coefficient : float
         dR/d(I²) [Ω/A²] of a pulling pair wire at a constant bending: its austenite's
         resistance rises with the temperature, which the current sets. The pair's resistance
@@ -304,9 +307,6 @@ class _Plan(NamedTuple):
     arc: Arc | None = None
     extra: frozenset = frozenset()   # 'shape' of a spatial section: the pulling wires
     r_targets: Mapping[int, float] | None = None   # resistance of each strain target [Ω]
-    rates: Mapping[int, float] | None = None       # 'shape': target rates [1/s] (lead)
-    stamp: float = math.nan                        # time of the setpoint [s] (last update)
-    interval: float = math.nan                     # [s] since the setpoint before
 
 
 class ControlLoop:
@@ -362,6 +362,11 @@ class ControlLoop:
             pair = sec.planar and len(idx) == 2 and len(plus) == 1 and len(minus) == 1
             self._is_pair.append(pair)
             self._pair_wires.append((plus[0], minus[0]) if pair else None)
+        lc = self.config
+        # a pair leads its bending [rad] (low-passed rate, steps excluded); a three-wire section
+        # its wire strain targets (the last interval's rate, clipped to lead_limit on use)
+        self._leads = [SetpointLead(lc.setpoint_lead, lc.lead_filter, lc.lead_max_rate)
+                       if pair else SetpointLead(lc.setpoint_lead) for pair in self._is_pair]
         self._spatial_wires = np.array([j for i, idx in enumerate(self._wires_of)
                                         if not self._is_pair[i]
                                         and description.sections[i].kind != 'tendril'
@@ -421,8 +426,8 @@ class ControlLoop:
         for pid in self._section_pids:
             pid.reset()
         self._side = [0] * len(self.section_ids)
-        self._sp_prev = [math.nan] * len(self.section_ids)   # last pair target [rad]
-        self._sp_rate = [0.0] * len(self.section_ids)        # its low-passed rate [rad/s]
+        for lead in self._leads:
+            lead.reset()
         self._branch = [1] * self._n        # +1 heating, -1 cooling branch (feed-forward)
         self._r_target_cache: dict[int, tuple[tuple, float]] = {}
         self._ff_cache: dict[int, tuple[tuple, float]] = {}
@@ -495,8 +500,11 @@ class ControlLoop:
         pulling = frozenset(j for j in idx if eps[j] < self._prestrain[j] - 1e-6)
         r_targets = {j: self._target_resistance(j, float(eps[j])) for j in idx}
         targets = {j: float(eps[j]) for j in idx}
-        self._set_plan(i, _Plan('shape', targets, arc, pulling, r_targets,
-                                *self._target_rates(i, targets)))
+        self._set_plan(i, _Plan('shape', targets, arc, pulling, r_targets))
+        # a setpoint counts from the last update's time (the sample it is acted on after)
+        now = self._last_now if self._last_now is not None else math.nan
+        self._leads[i].update([k * sec.length] if self._is_pair[i] else
+                              [targets[j] for j in idx], now)
         msg = (f'section {section_id!r}: target ({kappa!r}, {phi!r}) clamped to '
                f'({k!r}, {arc.phi!r}) to keep the wires within [{cfg.min_strain}, '
                f'{cfg.passive_limit - cfg.strain_margin}]') if clamped else ''
@@ -553,26 +561,11 @@ class ControlLoop:
             self._tendril.times_array(times)), -self._tendril.config.max_pitch_change)
         return sched
 
-    def _target_rates(self, i: int, targets: Mapping[int, float]
-                      ) -> tuple[dict[int, float] | None, float, float]:
-        """Rates [1/s] of a spatial section's wire targets since its previous setpoint, the
-        time of this one (the last update's) and the interval (see ``setpoint_lead``); none
-        for pairs or a first setpoint; a second setpoint within one sample keeps the rates."""
-        now = self._last_now if self._last_now is not None else math.nan
-        old = self._plans[i]
-        if self.config.setpoint_lead <= 0.0 or self._is_pair[i] or old is None \
-                or old.kind != 'shape' or not (math.isfinite(now) and math.isfinite(old.stamp)):
-            return None, now, math.nan
-        interval = now - old.stamp
-        if not interval > 0.0:
-            return old.rates, old.stamp, old.interval
-        return ({j: (v - old.targets[j]) / interval for j, v in targets.items()}, now,
-                interval)
-
     def _set_plan(self, i: int, plan: _Plan) -> None:
         old = self._plans[i]
         self._plans[i] = plan
         if old is None or old.kind != plan.kind:
+            self._leads[i].reset()
             onset = self.config.onset_current
             for j in self._wires_of[i]:
                 self._pids[j].set_output(self._last_currents[j] - onset)
@@ -775,7 +768,7 @@ class ControlLoop:
                 for j in idx:
                     self._pre[j].reset()
                 self._side[i] = 0
-                self._sp_prev[i] = math.nan
+                self._leads[i].reset()
                 continue
             if plan.kind == 'wires':
                 self._wire_plan(i, plan, r, dt, out, modes, rec)
@@ -840,7 +833,11 @@ class ControlLoop:
         cfg = self.config
         plus, minus = self._pair_wires[i]
         sec = self.description.sections[i]
-        theta_sp = self._lead_target(i, plan.arc.kappa * sec.length, dt)
+        theta_sp = plan.arc.kappa * sec.length
+        ahead = self._leads[i].offset(self._last_now)
+        if ahead is not None:
+            reach = self._reach[i]
+            theta_sp = float(np.clip(theta_sp + ahead[0], -reach, reach))
         theta = arc.kappa * sec.length if arc is not None else math.nan
         pid = self._section_pids[i]
         if not math.isfinite(theta) and max(self._unmeasured[plus],
@@ -896,23 +893,6 @@ class ControlLoop:
             rec['sp'][j] = (plan.r_targets or {}).get(j, math.nan)
             rec['meas'][j] = self._last_r[j]
         rec['p'][driven], rec['i'][driven], rec['d'][driven] = res.p, res.i, res.d
-
-    def _lead_target(self, i: int, theta_sp: float, dt: float) -> float:
-        """Central angle [rad] pair section i tracks: ``theta_sp`` extrapolated
-        ``setpoint_lead`` ahead at its low-passed rate, within the section's reach; a jump
-        faster than ``lead_max_rate`` (a step) clears the rate."""
-        cfg = self.config
-        prev, self._sp_prev[i] = self._sp_prev[i], theta_sp
-        if cfg.setpoint_lead <= 0.0 or not (math.isfinite(prev) and dt > 0.0):
-            self._sp_rate[i] = 0.0
-            return theta_sp
-        rate = (theta_sp - prev) / dt
-        if abs(rate) > cfg.lead_max_rate:
-            self._sp_rate[i] = 0.0
-            return theta_sp
-        self._sp_rate[i] += dt / (cfg.lead_filter + dt) * (rate - self._sp_rate[i])
-        reach = self._reach[i]
-        return float(np.clip(theta_sp + cfg.setpoint_lead * self._sp_rate[i], -reach, reach))
 
     def _thermal_shift(self, j: int, r_sp: float) -> float:
         """[Ω] the temperature adds to pulling wire j's resistance against its calibrated
@@ -988,13 +968,11 @@ class ControlLoop:
         idx = self._wires_of[i]
         pulling = plan.extra
         factor = self._limit_factor(i, [j for j in idx if j not in pulling], flags)
-        lead = cfg.setpoint_lead
-        if plan.rates is None or not self._last_now - plan.stamp <= 2.0 * plan.interval:
-            lead = 0.0
-        for j in idx:
+        ahead = self._leads[i].offset(self._last_now)
+        for k, j in enumerate(idx):
             target = plan.targets[j]
-            if lead > 0.0:
-                target += float(np.clip(lead * plan.rates[j], -cfg.lead_limit, cfg.lead_limit))
+            if ahead is not None:
+                target += float(np.clip(ahead[k], -cfg.lead_limit, cfg.lead_limit))
             y = self._filtered[j]
             rec['sp'][j] = (plan.r_targets or {}).get(j, math.nan)
             rec['meas'][j] = self._last_r[j]

@@ -308,12 +308,13 @@ def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_s
 
     The fish paper reports that pre-heating doubles the bandwidth; the brief asks for 1.5x.
     This physics gives less. What bounds the band is the antagonist cooling back through its
-    hysteresis (~0.9 s from 68 °C to M_s = 37 °C) before the pair may switch sides, which pre-heating
-    cannot shorten; the 50 mA floor warms a wire by about 1.5 K (31 mW against ~21 mW/K of
-    convection), far from A_s - 20 °C = 29 K, so it neither pre-warms the next pulling wire
-    nor keeps the two-way effect off (the simulator has no slack from it). What pre-heating
-    does give is the pulse: 0.5 A for 0.15 s heats the next wire by ~28 K at once, so above
-    0.5 Hz, where the PID alone starts every half period late, the wire still follows.
+    hysteresis (~0.9 s from 68 °C to M_s = 37 °C) before the pair may switch sides, which
+    pre-heating cannot shorten; the 50 mA floor warms a wire by about 1.5 K (31 mW against
+    ~21 mW/K of convection), far from A_s - 20 °C = 29 K, so it neither pre-warms the next
+    pulling wire nor keeps the two-way effect off (the simulator has no slack from it). What
+    pre-heating does give is the pulse: 0.5 A for 0.15 s heats the next wire by ~28 K at
+    once, so above 0.5 Hz, where the PID alone starts every half period late, the wire still
+    follows.
 
     Asserted: the -3 dB band (first crossing of 0.707) is the same either way; the upper edge
     of the band (last frequency at 0.707 or above) is higher with pre-heating; at 0.6 Hz the
