@@ -235,7 +235,7 @@ def test_swim_pattern_is_tracked(fish, fish_steady_sensing):
         report[sid] = (amp / a[sid], math.degrees(math.atan2(math.sin(phase), math.cos(phase))),
                        rms)
     print('swim pattern (amplitude ratio, phase deg, RMS error of beta deg):', report)
-    # measured: body 0.656, -72.5 deg, RMS 12.9 deg; tail 0.420, -79.6 deg, 22.9 deg (seeds 1,
+    # measured: body 0.683, -71.9 deg, RMS 13.2 deg; tail 0.420, -79.6 deg, 22.9 deg (seeds 1,
     # 2, 3: body 0.63-0.68, -69..-73 deg; tail 0.41-0.42, -80 deg). Before the setpoint lead
     # and the sample-based choice of the pulling wire: body 0.53, -103 deg; tail 0.35,
     # -112 deg. 0.5 Hz is above the pair's bandwidth (0.48 Hz at ±20 deg, test below) and the
@@ -338,9 +338,9 @@ def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_s
     print('-3 dB bandwidth, first crossing [Hz]:', first,
           'ratio', first['preheat'] / first['off'])
     print('upper edge of the band [Hz]:', upper, 'ratio', upper['preheat'] / upper['off'])
-    # measured (seed 3): with pre-heating 0.97 (0.35 Hz) .. 0.76, 0.65 (0.5 Hz), 0.80, 0.70
-    # (0.6 Hz), 0.53; without 1.14 .. 0.89, 0.59 (0.5 Hz), 0.37, 0.25 (0.6 Hz), 0.03. First
-    # crossing 0.475 / 0.481 Hz (ratio 0.99); upper edge 0.595 / 0.481 Hz (ratio 1.24). The
+    # measured (seed 3): with pre-heating 0.96 (0.35 Hz) .. 0.74, 0.65 (0.5 Hz), 0.80, 0.70
+    # (0.6 Hz), 0.53; without 1.13 .. 0.89, 0.61 (0.5 Hz), 0.56, 0.25 (0.6 Hz), 0.02. First
+    # crossing 0.469 / 0.483 Hz (ratio 0.97); upper edge 0.595 / 0.483 Hz (ratio 1.23). The
     # dip at 0.5 Hz with pre-heating: the antagonist relaxes just as the lead target turns,
     # and one half period in two is lost
     assert 0.42 < first['preheat'] < 0.53 and 0.42 < first['off'] < 0.53
