@@ -6,10 +6,7 @@ and talk to them over real DDS from a test node in its own rclpy Context.
 
 Every graph gets a ROS domain id of its own (held by a lock file, so concurrent test runs on this
 machine never see each other) and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, so nothing leaves
-loopback, and Fast DDS carries the data over loopback UDP (``FASTDDS_BUILTIN_TRANSPORTS``, see
-``sma_bringup.runner.DDS_TRANSPORTS``: the tests SIGKILL processes, and Fast DDS's shared-memory
-ports left behind by a killed process can silence a later one). Processes are ended (SIGINT,
-then SIGKILL) when the test ends, pass or fail.
+loopback. Processes are ended (SIGINT, then SIGKILL) when the test ends, pass or fail.
 
 Usage::
 
@@ -35,7 +32,6 @@ import pytest
 # The test process itself (in-test nodes, in-process node tests) is confined to loopback too.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
-os.environ['FASTDDS_BUILTIN_TRANSPORTS'] = 'UDPv4'
 
 DOMAIN_RANGE = range(120, 200)   # ids used by tests; the sim runner and demo use 100-119
 

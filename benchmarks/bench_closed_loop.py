@@ -18,7 +18,8 @@ controlling, and measures for ``--duration`` seconds:
   (``source_timestamp``): the part spent in driver -> controller delivery and the control step.
 * **missed cycles**: driver samples that produced no controller output (stamp not seen on
   ``wire_strain``), and driver ticks missing from ``wire_states`` (expected = rate x span).
-* **CPU per node**: utime + stime from ``/proc/<pid>/stat`` over the window, in % of one core.
+* **CPU per node**: utime + stime from ``/proc/<pid>/stat`` over the window, in % of one core;
+  ``cpu_obs`` is this observer's (it shares the two cores).
 
 Both nodes spin the executor named by ``--executors`` (their ``executor`` parameter). DDS
 stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) in domain ``--domain``
@@ -30,6 +31,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -41,6 +43,7 @@ import numpy as np
 DEFAULT_DOMAIN = 105
 SETPOINT = {'goergen_3wire': ('w1', 6.95), 'fish_3segment': ('s1_left', 12.3)}
 CLK_TCK = os.sysconf('SC_CLK_TCK')
+STAMP = struct.Struct('<iI')      # builtin_interfaces/Time in little-endian CDR
 
 
 def _exe(package: str, name: str) -> str:
@@ -68,14 +71,20 @@ class Observer:
         self.outputs: list[tuple[int, tuple[int, int]]] = []   # (stamp, (sent, received) ns)
         self.commands: list[int] = []
         self.recording = False
-        node.create_subscription(JointState, 'wire_states', self._on_sample, qos)
-        node.create_subscription(JointState, 'wire_strain', self._on_output, qos)
-        node.create_subscription(Float64MultiArray, 'current_command', self._on_command, qos)
+        # raw: the stamps are read from the CDR bytes, so that this observer's own CPU use
+        # (3 topics at the loop rate, on the same 2 cores) stays small
+        node.create_subscription(JointState, 'wire_states', self._on_sample, qos, raw=True)
+        node.create_subscription(JointState, 'wire_strain', self._on_output, qos, raw=True)
+        node.create_subscription(Float64MultiArray, 'current_command', self._on_command, qos,
+                                 raw=True)
         self.pub = node.create_publisher(JointState, 'setpoint/wires', 10)
 
     @staticmethod
-    def _ns(msg: Any) -> int:
-        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    def _ns(raw: bytes) -> int:
+        """header.stamp [ns] of a serialized message whose first field is a std_msgs/Header
+        (CDR: 4 bytes of encapsulation, then int32 sec and uint32 nanosec)."""
+        sec, nanosec = STAMP.unpack_from(raw, 4)
+        return sec * 1_000_000_000 + nanosec
 
     # The middleware's timestamps (message info) are used, not the time this callback runs:
     # a backlog in this observer must not count as loop latency.
@@ -141,10 +150,12 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
         obs.outputs.clear()
         obs.commands.clear()
         cpu0 = {k: cpu_seconds(p.pid) for k, p in procs.items()}
+        cpu0['observer'] = cpu_seconds(os.getpid())
         t0 = time.monotonic()
         spin(args.duration)
         wall = time.monotonic() - t0
         cpu = {k: 100.0 * (cpu_seconds(p.pid) - cpu0[k]) / wall for k, p in procs.items()}
+        cpu['observer'] = 100.0 * (cpu_seconds(os.getpid()) - cpu0['observer']) / wall
         obs.recording = False
     finally:
         for p in procs.values():
@@ -182,6 +193,7 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
         'pub_p50': float(np.percentile(publish, 50)) if publish.size else float('nan'),
         'pub_p99': float(np.percentile(publish, 99)) if publish.size else float('nan'),
         'cpu_driver': cpu['driver'], 'cpu_controller': cpu['controller'],
+        'cpu_observer': cpu['observer'],
     }
 
 
@@ -213,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
           f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start')
     header = ('rate_Hz', 'driver_exec', 'samples', 'rate_got', 'drv_missed', 'late_ticks',
               'ctl_missed', 'p50_ms', 'p99_ms', 'max_ms', 'pub_p50_ms', 'pub_p99_ms',
-              'cpu_drv_%', 'cpu_ctl_%')
+              'cpu_drv_%', 'cpu_ctl_%', 'cpu_obs_%')
     print(' '.join(f'{h:>11}' for h in header))
     for rate in args.rates:
         for executor in args.executors:
@@ -223,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
                 r['driver_missed'], r['late_ticks'], r['controller_missed'],
                 f'{r["p50"]:.2f}', f'{r["p99"]:.2f}', f'{r["max"]:.1f}',
                 f'{r["pub_p50"]:.2f}', f'{r["pub_p99"]:.2f}',
-                f'{r["cpu_driver"]:.0f}', f'{r["cpu_controller"]:.0f}')), flush=True)
+                f'{r["cpu_driver"]:.0f}', f'{r["cpu_controller"]:.0f}',
+                f'{r["cpu_observer"]:.0f}')), flush=True)
     print(f'load average {os.getloadavg()[0]:.1f} at the end')
     return 0
 

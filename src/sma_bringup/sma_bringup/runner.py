@@ -8,8 +8,7 @@ with a ``[name]`` prefix, and optionally copied to ``<log_dir>/<name>.log``.
 
 DDS stays on this machine unless the caller asks otherwise: :func:`ros_environment` sets
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` when the user has not set it, and a domain id of the
-graph's own (see :func:`claim_domain_id`). Fast DDS carries the data over loopback UDP instead of
-shared memory unless the user chose (``FASTDDS_BUILTIN_TRANSPORTS``, see :data:`DDS_TRANSPORTS`).
+graph's own (see :func:`claim_domain_id`).
 
 No rclpy import here; :mod:`sma_bringup.sim` adds the graph probe.
 """
@@ -32,13 +31,6 @@ from typing import IO, Callable, Mapping, Sequence, TextIO
 __all__ = ['RunnerError', 'executable_path', 'ros_environment', 'claim_domain_id',
            'describe_exit', 'ChildSpec', 'Child', 'Supervisor', 'DOMAIN_RANGE']
 
-#: Fast DDS builtin transports of the children unless the user set FASTDDS_BUILTIN_TRANSPORTS.
-#: Not shared memory: a process killed with SIGKILL leaves its shared-memory port behind, and
-#: Fast DDS 2.14 (Jazzy) can then match a restarted node's endpoints without ever delivering
-#: data to them (eProsima/Fast-DDS#5469, #5053) -- seen in this project's graph tests as a node
-#: whose every topic stayed empty. On loopback UDP the latency of our small messages is the same
-#: within the noise (README, "Measured").
-DDS_TRANSPORTS = 'UDPv4'
 #: Domain ids the runner claims when ROS_DOMAIN_ID is unset (tests use 120-199, demos 60-79).
 DOMAIN_RANGE = range(100, 120)
 LOCK_DIR = Path('/tmp/sma_ros_domains')
@@ -93,8 +85,7 @@ def ros_environment(domain_id: int, *, network: bool = False,
     """The children's environment: domain ``domain_id``, loopback discovery unless ``network``.
 
     With ``network`` false, ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is ``LOCALHOST`` unless the user
-    set it; with ``network`` true the user's settings (or the DDS defaults) are kept. Either
-    way Fast DDS uses :data:`DDS_TRANSPORTS` unless ``FASTDDS_BUILTIN_TRANSPORTS`` is set.
+    set it; with ``network`` true the user's settings (or the DDS defaults) are kept.
     """
     env = dict(os.environ if base is None else base)
     env['ROS_DOMAIN_ID'] = str(domain_id)
@@ -102,7 +93,6 @@ def ros_environment(domain_id: int, *, network: bool = False,
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
         env.pop('ROS_LOCALHOST_ONLY', None)
     env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
-    env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', DDS_TRANSPORTS)
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_COLORIZED_OUTPUT', '0')
     return env

@@ -25,13 +25,6 @@ def test_environment_is_loopback_unless_network():
     assert 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in net
 
 
-def test_environment_uses_loopback_udp_unless_the_user_chose_a_transport():
-    assert ros_environment(93, base={})['FASTDDS_BUILTIN_TRANSPORTS'] == 'UDPv4'
-    assert ros_environment(93, network=True, base={})['FASTDDS_BUILTIN_TRANSPORTS'] == 'UDPv4'
-    chosen = ros_environment(93, base={'FASTDDS_BUILTIN_TRANSPORTS': 'SHM'})
-    assert chosen['FASTDDS_BUILTIN_TRANSPORTS'] == 'SHM'
-
-
 def test_describe_exit():
     assert describe_exit(0) == 'exit code 0'
     assert describe_exit(-9) == 'killed by SIGKILL'
