@@ -1,7 +1,7 @@
 """Benchmark of the closed loop under load: driver (sim) + controller at 200 Hz, 500 Hz, 1 kHz.
 
 ``python benchmarks/bench_closed_loop.py [--duration 60] [--rates 200 500 1000]
-[--executors single events] [--robot goergen_3wire] [--domain 105]``
+[--executors single events] [--thread-priority 0] [--robot goergen_3wire] [--domain 105]``
 
 For every rate and executor it starts ``ros2 run sma_driver driver`` (sim backend,
 ``publish_rate`` = rate, ``executor`` = single|events) and ``ros2 run sma_control controller``
@@ -71,6 +71,7 @@ class Observer:
         self.outputs: list[tuple[int, tuple[int, int]]] = []   # (stamp, (sent, received) ns)
         self.commands: list[int] = []
         self.recording = False
+        self.sampling = False          # samples of the window (outputs are taken a bit longer)
         # raw: the stamps are read from the CDR bytes, so that this observer's own CPU use
         # (3 topics at the loop rate, on the same 2 cores) stays small
         node.create_subscription(JointState, 'wire_states', self._on_sample, qos, raw=True)
@@ -89,7 +90,7 @@ class Observer:
     # The middleware's timestamps (message info) are used, not the time this callback runs:
     # a backlog in this observer must not count as loop latency.
     def _on_sample(self, msg: Any, info: Any) -> None:
-        if self.recording:
+        if self.sampling:
             self.samples.append((self._ns(msg), info['received_timestamp']))
 
     def _on_output(self, msg: Any, info: Any) -> None:
@@ -113,14 +114,15 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
     procs = {
         'driver': subprocess.Popen(
             [_exe('sma_driver', 'driver'), '--ros-args', '-p', f'robot:={args.robot}',
-             '-p', f'publish_rate:={rate}', '-p', f'executor:={executor}'],
+             '-p', f'publish_rate:={rate}', '-p', f'executor:={executor}',
+             '-p', f'thread_priority:={args.thread_priority}'],
             env=env, stdout=open(log_dir / f'driver_{rate:g}_{executor}.log', 'w'),
             stderr=subprocess.STDOUT, start_new_session=True),
         'controller': subprocess.Popen(
             [_exe('sma_control', 'controller'), '--ros-args', '-p', f'robot:={args.robot}',
              '-p', f'control_rate:={min(rate * args.control_rate_factor, 2000.0)}',
              '-p', f'stale_timeout:={stale}',
-             '-p', f'executor:={executor}'],
+             '-p', f'executor:={executor}', '-p', f'thread_priority:={args.thread_priority}'],
             env=env, stdout=open(log_dir / f'controller_{rate:g}_{executor}.log', 'w'),
             stderr=subprocess.STDOUT, start_new_session=True),
     }
@@ -137,7 +139,7 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
             while time.monotonic() < end:
                 spinner.spin_once(timeout_sec=0.01)
 
-        obs.recording = True
+        obs.recording = obs.sampling = True
         deadline = time.monotonic() + 30.0
         while len(obs.outputs) < 50 and time.monotonic() < deadline:
             if wire is not None:
@@ -156,6 +158,8 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
         wall = time.monotonic() - t0
         cpu = {k: 100.0 * (cpu_seconds(p.pid) - cpu0[k]) / wall for k, p in procs.items()}
         cpu['observer'] = 100.0 * (cpu_seconds(os.getpid()) - cpu0['observer']) / wall
+        obs.sampling = False
+        spin(0.2)           # the answers to the window's last samples are still on their way
         obs.recording = False
     finally:
         for p in procs.values():
@@ -206,6 +210,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--control-rate-factor', type=float, default=1.0,
                    help='control_rate = factor x rate (at most 2000 Hz; default 1: the '
                         'controller decimates samples that come early by timer jitter)')
+    p.add_argument('--thread-priority', type=int, default=0,
+                   help='SCHED_FIFO priority of both nodes (their thread_priority parameter; '
+                        'default 0: the normal scheduler)')
     p.add_argument('--robot', default='goergen_3wire')
     p.add_argument('--domain', type=int, default=None,
                    help=f'ROS domain id (default $ROS_DOMAIN_ID or {DEFAULT_DOMAIN})')
@@ -222,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     print(f'closed loop {args.robot}, {args.duration:g} s per case, domain {domain}, '
-          f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start')
+          f'{os.cpu_count()} CPUs, thread_priority {args.thread_priority}, load average '
+          f'{os.getloadavg()[0]:.1f} at start')
     header = ('rate_Hz', 'driver_exec', 'samples', 'rate_got', 'drv_missed', 'late_ticks',
               'ctl_missed', 'p50_ms', 'p99_ms', 'max_ms', 'pub_p50_ms', 'pub_p99_ms',
               'cpu_drv_%', 'cpu_ctl_%', 'cpu_obs_%')

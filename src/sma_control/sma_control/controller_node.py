@@ -73,7 +73,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import JointState
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import load_robot
-from sma_kinematics.runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
+from sma_kinematics.runtime import (EXECUTORS, THREAD_PRIORITY_RANGE, StopSignals, freeze_heap,
+                                    make_executor, set_thread_priority)
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -110,8 +111,8 @@ STATE_FIELDS = ('setpoint', 'measurement', 'error', 'p', 'i', 'd', 'command', 's
 #: 5 limited, 6 feed_forward, 7 hold, 8 autotune (open-loop identification step).
 MODE_CODES = tuple(m.value for m in WireMode) + ('autotune',)
 
-_D, _S, _B = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_STRING,
-              ParameterType.PARAMETER_BOOL)
+_D, _I, _S, _B = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER,
+                  ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL)
 _OK, _WARN, _ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
@@ -262,6 +263,10 @@ class ControllerNode(Node):
         if self.executor_kind not in EXECUTORS:
             raise ValueError(f'parameter executor must be one of {EXECUTORS}, got '
                              f'{self.executor_kind!r}')
+        self.thread_priority = self.declare_parameter('thread_priority', 0, _descriptor(
+            'SCHED_FIFO priority of every thread of the process, 1-99 (0: the normal '
+            'scheduler); needs CAP_SYS_NICE or an rtprio limit', _I, read_only=True,
+            int_range=THREAD_PRIORITY_RANGE)).value
         self.description = load_robot(robot)
         d = self.description
         self.wire_ids = list(d.wire_ids)
@@ -1202,6 +1207,7 @@ robots) or the feed-forward activation schedule (atbr_tendril).
 parameters (-p NAME:=VALUE):
   robot            shipped robot id (goergen_3wire, fish_3segment, atbr_tendril) or YAML path
   executor         events (default, rclpy.experimental.EventsExecutor) or single
+  thread_priority  SCHED_FIFO priority 1-99 of every thread (default 0: normal scheduler)
   control_rate     control steps per second [Hz] (wire_states decimated to it)
   kp, ti, td       PID gains [A per unit strain], [s] (ti 0 = no integral), [s]
   max_current      output limit of every wire [A] (never above the description limit)
@@ -1259,6 +1265,7 @@ def _run(stop: StopSignals) -> int:
         executor = make_executor(node.executor_kind)
         executor.add_node(node)
         helper = serve_autotune(node)
+        set_thread_priority(node.thread_priority, node.get_logger())
         freeze_heap()
         while not stop.is_set() and rclpy.ok():
             try:

@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
-from sma_kinematics.runtime import EXECUTORS
+from sma_kinematics.runtime import EXECUTORS, THREAD_PRIORITY_RANGE
 
 from .errors import DriverConfigError
 
@@ -127,6 +127,7 @@ class DriverConfig:
     sim_truth_rate: float = DEFAULTS['sim_truth_rate']
     autostart: bool = True
     executor: str = 'events'
+    thread_priority: int = 0
     backend_params: Mapping[str, Any] = field(default_factory=dict)
 
     def replace(self, **changes: Any) -> 'DriverConfig':
@@ -159,6 +160,11 @@ def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
         raise DriverConfigError(f'backend must be one of {BACKEND_NAMES}, got {config.backend!r}')
     if config.executor not in EXECUTORS:
         raise DriverConfigError(f'executor must be one of {EXECUTORS}, got {config.executor!r}')
+    lo, hi = THREAD_PRIORITY_RANGE
+    tp = config.thread_priority
+    if isinstance(tp, bool) or not isinstance(tp, int) or not lo <= tp <= hi:
+        raise DriverConfigError(f'thread_priority must be an integer in [{lo}, {hi}], got '
+                                f'{tp!r}')
     lo, hi = PUBLISH_RATE_RANGE
     rate = _positive('publish_rate', config.publish_rate)
     if not lo <= rate <= hi:

@@ -33,7 +33,8 @@ from sensor_msgs.msg import JointState
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
 from sma_kinematics.robot_description import load_robot
-from sma_kinematics.runtime import StopSignals, make_executor
+from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, make_executor,
+                                    set_thread_priority)
 from sma_kinematics.transforms import tip_transform
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
@@ -176,6 +177,10 @@ class DriverNode(LifecycleNode):
         cfg['executor'] = p('executor', 'events', _descriptor(
             f'executor, one of {EXECUTORS} (events: rclpy.experimental.EventsExecutor)', _S,
             read_only=True)).value
+        cfg['thread_priority'] = p('thread_priority', 0, _descriptor(
+            'SCHED_FIFO priority of every thread of the process, 1-99 (0: the normal '
+            'scheduler); needs CAP_SYS_NICE or an rtprio limit', _I, read_only=True,
+            int_range=THREAD_PRIORITY_RANGE)).value
         cfg['publish_rate'] = p('publish_rate', float(df['publish_rate']), _descriptor(
             'wire_states rate [Hz]', _D, float_range=PUBLISH_RATE_RANGE)).value
         cfg['command_timeout'] = p('command_timeout', float(df['command_timeout']), _descriptor(
@@ -680,6 +685,7 @@ def main(args: list[str] | None = None) -> int:
                     node.trigger_activate()
             executor = make_executor(node.config.executor)
             executor.add_node(node)
+            set_thread_priority(node.config.thread_priority, node.get_logger())
             while not stop.is_set() and rclpy.ok():
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         except ExternalShutdownException:

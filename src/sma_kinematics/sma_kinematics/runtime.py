@@ -1,5 +1,5 @@
 """Process-level settings shared by the nodes of every package: executor choice, heap freeze,
-stop on SIGINT/SIGTERM.
+real-time scheduling, stop on SIGINT/SIGTERM.
 
 rclpy is imported inside the functions only, so importing this module loads no ROS library
 (the core-module rule of ``test_no_rclpy_in_core``).
@@ -8,6 +8,7 @@ rclpy is imported inside the functions only, so importing this module loads no R
 from __future__ import annotations
 
 import gc
+import os
 import signal
 import threading
 from types import TracebackType
@@ -15,6 +16,8 @@ from typing import Any
 
 #: Executors a node's ``executor`` parameter may name.
 EXECUTORS = ('events', 'single')
+#: Range of a node's ``thread_priority`` parameter (0: the normal scheduler).
+THREAD_PRIORITY_RANGE = (0, 99)
 
 
 def make_executor(kind: str, context: Any = None) -> Any:
@@ -49,6 +52,55 @@ def freeze_heap() -> int:
     gc.collect()
     gc.freeze()
     return gc.get_freeze_count()
+
+
+def set_thread_priority(priority: int, logger: Any = None) -> str:
+    """Run every thread of this process under SCHED_FIFO at ``priority`` (1-99).
+
+    As ros2_control's controller_manager does with its ``thread_priority``: on a machine whose
+    cores are shared, the 1 kHz loop then holds (README, "Measured figures"). Threads started
+    later inherit the policy from the thread that starts them. 0 leaves the scheduling alone.
+    Linux only; needs CAP_SYS_NICE or an ``rtprio`` limit (``/etc/security/limits.conf``).
+    With a ``logger`` (an rclpy node's), the outcome is logged: INFO when applied, WARN why not.
+
+    Returns
+    -------
+    str
+        '' when applied (or 0), else why not -- the process keeps the normal scheduler.
+
+    Raises
+    ------
+    ValueError
+        If ``priority`` is not an integer in :data:`THREAD_PRIORITY_RANGE`.
+    """
+    lo, hi = THREAD_PRIORITY_RANGE
+    if isinstance(priority, bool) or not isinstance(priority, int) or not lo <= priority <= hi:
+        raise ValueError(f'thread_priority must be an integer in [{lo}, {hi}], got {priority!r}')
+    if priority == 0:
+        return ''
+    if not hasattr(os, 'sched_setscheduler'):
+        if logger is not None:
+            logger.warning('thread_priority: SCHED_FIFO is not available on this system')
+        return 'SCHED_FIFO is not available on this system'
+    param = os.sched_param(priority)
+    try:
+        tids = sorted(int(t) for t in os.listdir('/proc/self/task'))
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+        except ProcessLookupError:
+            continue                                   # a thread that has just ended
+        except OSError as exc:
+            why = (f'SCHED_FIFO priority {priority} not permitted ({exc.strerror}): needs '
+                   f'CAP_SYS_NICE or an rtprio limit; running with the normal scheduler')
+            if logger is not None:
+                logger.warning(why)
+            return why
+    if logger is not None:
+        logger.info(f'thread_priority {priority}: {len(tids)} thread(s) under SCHED_FIFO')
+    return ''
 
 
 class StopSignals(threading.Event):

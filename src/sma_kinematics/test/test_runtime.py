@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import gc
+import json
 import os
 import signal
+import subprocess
+import sys
+import textwrap
 
 import pytest
 import rclpy
 from rclpy.executors import Executor, SingleThreadedExecutor
 
-from sma_kinematics.runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
+from sma_kinematics.runtime import (EXECUTORS, StopSignals, freeze_heap, make_executor,
+                                    set_thread_priority)
 
 
 def test_make_executor_builds_each_kind_on_the_given_context(context) -> None:
@@ -58,3 +63,42 @@ def test_stop_signals_set_the_flag_instead_of_raising_and_restore_the_handlers(s
         os.kill(os.getpid(), sig)               # delivered before the next bytecode
         assert stop.is_set() and stop.signum == sig
     assert {s: signal.getsignal(s) for s in StopSignals.SIGNALS} == before
+
+
+def test_thread_priority_zero_leaves_the_scheduler_and_bad_values_raise() -> None:
+    before = os.sched_getscheduler(0)
+    assert set_thread_priority(0) == ''
+    assert os.sched_getscheduler(0) == before
+    for bad in (-1, 100, 5.0, True, '5'):
+        with pytest.raises(ValueError, match='thread_priority must be an integer in'):
+            set_thread_priority(bad)
+
+
+CHILD = textwrap.dedent('''
+    import json, os, rclpy
+    from sma_kinematics.runtime import set_thread_priority
+    rclpy.init()                                  # starts the middleware's threads
+    node = rclpy.create_node('priority_probe')
+    why = set_thread_priority(7)
+    tids = os.listdir('/proc/self/task')
+    print(json.dumps({'why': why, 'threads': len(tids),
+                      'policies': sorted({os.sched_getscheduler(int(t)) for t in tids}),
+                      'fifo': os.SCHED_FIFO, 'other': os.SCHED_OTHER,
+                      'priority': os.sched_getparam(0).sched_priority}))
+    node.destroy_node()
+    rclpy.shutdown()
+''')
+
+
+@pytest.mark.timeout(60)
+def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not() -> None:
+    """In a child process (the test process keeps its scheduler): either every thread, the
+    middleware's included, runs SCHED_FIFO at the priority, or none does and the reason is
+    returned."""
+    out = json.loads(subprocess.run([sys.executable, '-c', CHILD], capture_output=True,
+                                    text=True, timeout=50, check=True).stdout.splitlines()[-1])
+    assert out['threads'] > 1                        # rclpy's threads exist
+    if out['why'] == '':
+        assert out['policies'] == [out['fifo']] and out['priority'] == 7
+    else:
+        assert 'not permitted' in out['why'] and out['policies'] == [out['other']]
