@@ -106,6 +106,7 @@ class Observer:
 def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from sma_kinematics.runtime import set_thread_priority
     from sensor_msgs.msg import JointState
 
     log_dir = Path(args.log_dir)
@@ -128,6 +129,12 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
     }
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(env['ROS_DOMAIN_ID']))
+    if args.thread_priority:
+        # the observer's receive timestamps are the measurement: under SCHED_FIFO nodes a
+        # normal-priority observer would be served late and count it as loop latency
+        why = set_thread_priority(max(args.thread_priority - 10, 1))
+        if why:
+            print(f'observer: {why}', file=sys.stderr)
     node = rclpy.create_node('bench_closed_loop', context=context)
     spinner = SingleThreadedExecutor(context=context)
     spinner.add_node(node)
@@ -212,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
                         'controller decimates samples that come early by timer jitter)')
     p.add_argument('--thread-priority', type=int, default=0,
                    help='SCHED_FIFO priority of both nodes (their thread_priority parameter; '
-                        'default 0: the normal scheduler)')
+                        'this observer runs 10 below it; default 0: the normal scheduler)')
     p.add_argument('--robot', default='goergen_3wire')
     p.add_argument('--domain', type=int, default=None,
                    help=f'ROS domain id (default $ROS_DOMAIN_ID or {DEFAULT_DOMAIN})')

@@ -10,6 +10,7 @@ from __future__ import annotations
 import gc
 import os
 import signal
+import sys
 import threading
 from types import TracebackType
 from typing import Any
@@ -18,6 +19,8 @@ from typing import Any
 EXECUTORS = ('events', 'single')
 #: Range of a node's ``thread_priority`` parameter (0: the normal scheduler).
 THREAD_PRIORITY_RANGE = (0, 99)
+#: [s] sys.setswitchinterval under SCHED_FIFO (Python's default is 5 ms).
+SWITCH_INTERVAL = 2.0e-4
 
 
 def make_executor(kind: str, context: Any = None) -> Any:
@@ -98,8 +101,12 @@ def set_thread_priority(priority: int, logger: Any = None) -> str:
             if logger is not None:
                 logger.warning(why)
             return why
+    # a thread waiting for the GIL asks the holder to drop it after this interval: at the
+    # default 5 ms a 1 kHz tick could wait for the sim physics thread several periods
+    sys.setswitchinterval(SWITCH_INTERVAL)
     if logger is not None:
-        logger.info(f'thread_priority {priority}: {len(tids)} thread(s) under SCHED_FIFO')
+        logger.info(f'thread_priority {priority}: {len(tids)} thread(s) under SCHED_FIFO, GIL '
+                    f'switch interval {SWITCH_INTERVAL * 1e3:g} ms')
     return ''
 
 
