@@ -14,8 +14,8 @@ import pytest
 import rclpy
 from rclpy.executors import Executor, SingleThreadedExecutor
 
-from sma_kinematics.runtime import (EXECUTORS, StopSignals, freeze_heap, make_executor,
-                                    set_thread_priority)
+from sma_kinematics.runtime import (EXECUTORS, SWITCH_INTERVAL, StopSignals, freeze_heap,
+                                    make_executor, set_thread_priority)
 
 
 def test_make_executor_builds_each_kind_on_the_given_context(context) -> None:
@@ -75,7 +75,7 @@ def test_thread_priority_zero_leaves_the_scheduler_and_bad_values_raise() -> Non
 
 
 CHILD = textwrap.dedent('''
-    import json, os, rclpy
+    import json, os, sys, rclpy
     from sma_kinematics.runtime import set_thread_priority
     rclpy.init()                                  # starts the middleware's threads
     node = rclpy.create_node('priority_probe')
@@ -84,7 +84,8 @@ CHILD = textwrap.dedent('''
     print(json.dumps({'why': why, 'threads': len(tids),
                       'policies': sorted({os.sched_getscheduler(int(t)) for t in tids}),
                       'fifo': os.SCHED_FIFO, 'other': os.SCHED_OTHER,
-                      'priority': os.sched_getparam(0).sched_priority}))
+                      'priority': os.sched_getparam(0).sched_priority,
+                      'switch': sys.getswitchinterval()}))
     node.destroy_node()
     rclpy.shutdown()
 ''')
@@ -100,5 +101,7 @@ def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not() ->
     assert out['threads'] > 1                        # rclpy's threads exist
     if out['why'] == '':
         assert out['policies'] == [out['fifo']] and out['priority'] == 7
+        assert out['switch'] == pytest.approx(SWITCH_INTERVAL)
     else:
         assert 'not permitted' in out['why'] and out['policies'] == [out['other']]
+        assert out['switch'] == pytest.approx(0.005)            # Python's default, untouched
