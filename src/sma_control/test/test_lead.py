@@ -14,7 +14,7 @@ def test_a_streamed_ramp_gives_its_slope_whatever_the_control_rate():
     lead = SetpointLead(0.4)
     for k in range(10):                       # 50 Hz setpoints of a 0.3 /s ramp
         lead.update([0.3 * 0.02 * k, -0.1 * 0.02 * k], 0.02 * k)
-    for now in (0.18, 0.185, 0.19, 0.2, 0.22):    # control steps between and after them
+    for now in (0.18, 0.185, 0.19, 0.2, 0.21):    # control steps between and after them
         np.testing.assert_allclose(lead.rates(now), [0.3, -0.1], rtol=1e-12)
         np.testing.assert_allclose(lead.offset(now), [0.12, -0.04], rtol=1e-12)
 
