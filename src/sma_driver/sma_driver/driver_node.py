@@ -668,6 +668,7 @@ def main(args: list[str] | None = None) -> int:
     with StopSignals() as stop:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = None
+        executor = None
         try:
             try:
                 node = DriverNode()
@@ -693,6 +694,11 @@ def main(args: list[str] | None = None) -> int:
         finally:
             if node is not None:
                 node.release_hardware()
+            if executor is not None:
+                # before the node and the context go: an executor left to the collector after
+                # them crashed the process at exit (SIGSEGV while garbage-collecting)
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
     return 0
