@@ -18,7 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
-from sma_kinematics.runtime import EXECUTORS, THREAD_PRIORITY_RANGE
+from sma_kinematics.runtime import EXECUTORS, check_thread_priority
 
 from .errors import DriverConfigError
 
@@ -160,11 +160,10 @@ def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
         raise DriverConfigError(f'backend must be one of {BACKEND_NAMES}, got {config.backend!r}')
     if config.executor not in EXECUTORS:
         raise DriverConfigError(f'executor must be one of {EXECUTORS}, got {config.executor!r}')
-    lo, hi = THREAD_PRIORITY_RANGE
-    tp = config.thread_priority
-    if isinstance(tp, bool) or not isinstance(tp, int) or not lo <= tp <= hi:
-        raise DriverConfigError(f'thread_priority must be an integer in [{lo}, {hi}], got '
-                                f'{tp!r}')
+    try:
+        check_thread_priority(config.thread_priority)
+    except ValueError as exc:
+        raise DriverConfigError(str(exc)) from None
     lo, hi = PUBLISH_RATE_RANGE
     rate = _positive('publish_rate', config.publish_rate)
     if not lo <= rate <= hi:

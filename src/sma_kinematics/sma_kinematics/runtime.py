@@ -57,6 +57,14 @@ def freeze_heap() -> int:
     return gc.get_freeze_count()
 
 
+def check_thread_priority(priority: Any) -> int:
+    """``priority`` if it is an integer in :data:`THREAD_PRIORITY_RANGE`, else ValueError."""
+    lo, hi = THREAD_PRIORITY_RANGE
+    if isinstance(priority, bool) or not isinstance(priority, int) or not lo <= priority <= hi:
+        raise ValueError(f'thread_priority must be an integer in [{lo}, {hi}], got {priority!r}')
+    return priority
+
+
 def set_thread_priority(priority: int, logger: Any = None) -> str:
     """Run every thread of this process under SCHED_FIFO at ``priority`` (1-99).
 
@@ -76,15 +84,13 @@ def set_thread_priority(priority: int, logger: Any = None) -> str:
     ValueError
         If ``priority`` is not an integer in :data:`THREAD_PRIORITY_RANGE`.
     """
-    lo, hi = THREAD_PRIORITY_RANGE
-    if isinstance(priority, bool) or not isinstance(priority, int) or not lo <= priority <= hi:
-        raise ValueError(f'thread_priority must be an integer in [{lo}, {hi}], got {priority!r}')
-    if priority == 0:
+    if check_thread_priority(priority) == 0:
         return ''
     if not hasattr(os, 'sched_setscheduler'):
+        why = 'thread_priority: SCHED_FIFO is not available on this system'
         if logger is not None:
-            logger.warning('thread_priority: SCHED_FIFO is not available on this system')
-        return 'SCHED_FIFO is not available on this system'
+            logger.warning(why)
+        return why
     param = os.sched_param(priority)
     try:
         tids = sorted(int(t) for t in os.listdir('/proc/self/task'))
