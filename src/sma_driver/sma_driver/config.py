@@ -24,6 +24,12 @@ from .errors import DriverConfigError
 
 BACKEND_NAMES = ('sim', 'serial', 'i2c')
 PUBLISH_RATE_RANGE = (1.0, 2000.0)   # Hz
+# K, the ambients a robot computer's wires can meet (-40 °C to 60 °C): the overheat guard's
+# estimate starts from the ambient, so a value outside would move its trip point
+AMBIENT_TEMPERATURE_RANGE = (233.15, 333.15)
+RECONNECT_DELAY_RANGE = (0.01, 60.0)        # s, first reconnect delay after a fault
+RECONNECT_MAX_DELAY_RANGE = (0.01, 600.0)   # s, cap of the reconnect backoff
+ON_TIME_RECOVERY_RANGE = (1.0, 3600.0)      # s
 # s, hard ceiling of ``command_timeout`` (at start and at runtime): a controller that dies with
 # a current in force leaves it on for at most this long (the serial board's own watchdog is
 # 0.2 s; a wire at its limit current reaches about 330 K in about 1 s)
@@ -49,7 +55,8 @@ DEFAULTS: dict[str, Any] = {
     'sensing_current': 0.02,        # A
     'max_wire_temperature': 473.15,  # K (200 °C: well above A_f, below where NiTi degrades)
     'ambient_temperature': 293.15,  # K
-    'max_on_time': 0.0,             # s of continuous current above sensing; 0 = rule off
+    'max_on_time': 0.0,             # s, on-time budget per channel (safety.ThermalGuard); 0 = off
+    'on_time_recovery': 30.0,       # s off in which a spent on-time budget drains back to empty
     'reconnect_delay': 0.2,         # s, first reconnect attempt after a hardware fault
     'reconnect_max_delay': 5.0,     # s, cap of the exponential backoff
     'sim_truth_rate': 50.0,         # Hz, rate of sim/sections and sim/tip_pose
@@ -122,6 +129,7 @@ class DriverConfig:
     max_wire_temperature: float = DEFAULTS['max_wire_temperature']
     ambient_temperature: float = DEFAULTS['ambient_temperature']
     max_on_time: float = DEFAULTS['max_on_time']
+    on_time_recovery: float = DEFAULTS['on_time_recovery']
     reconnect_delay: float = DEFAULTS['reconnect_delay']
     reconnect_max_delay: float = DEFAULTS['reconnect_max_delay']
     sim_truth_rate: float = DEFAULTS['sim_truth_rate']
@@ -147,7 +155,8 @@ def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
     Rules: ``backend`` is one of :data:`BACKEND_NAMES`; ``publish_rate`` within
     :data:`PUBLISH_RATE_RANGE`; ``max_current`` > 0 and not above the largest absolute limit of
     the description; ``sensing_current`` not above the smallest effective wire limit;
-    ``reconnect_delay`` <= ``reconnect_max_delay``; ``max_wire_temperature`` above
+    ``reconnect_delay`` <= ``reconnect_max_delay``, each within its range;
+    ``ambient_temperature`` within :data:`AMBIENT_TEMPERATURE_RANGE`; ``max_wire_temperature`` above
     ``ambient_temperature`` and not above the description's ``max_wire_temperature_ceiling``;
     ``command_timeout`` not above :data:`COMMAND_TIMEOUT_CEILING`.
 
@@ -178,13 +187,16 @@ def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
         raise DriverConfigError(
             f'sensing_current {config.sensing_current!r} A is above the smallest wire limit '
             f'{float(limits.min())!r} A (max_current {config.max_current!r} A)')
-    if _positive('reconnect_delay', config.reconnect_delay) > _positive(
-            'reconnect_max_delay', config.reconnect_max_delay):
+    if check_in_range('reconnect_delay', config.reconnect_delay, RECONNECT_DELAY_RANGE, 's') \
+            > check_in_range('reconnect_max_delay', config.reconnect_max_delay,
+                             RECONNECT_MAX_DELAY_RANGE, 's'):
         raise DriverConfigError(
             f'reconnect_delay {config.reconnect_delay!r} s must not exceed reconnect_max_delay '
             f'{config.reconnect_max_delay!r} s')
-    if _positive('max_wire_temperature', config.max_wire_temperature) <= _positive(
-            'ambient_temperature', config.ambient_temperature):
+    check_in_range('on_time_recovery', config.on_time_recovery, ON_TIME_RECOVERY_RANGE, 's')
+    ambient = check_in_range('ambient_temperature', config.ambient_temperature,
+                             AMBIENT_TEMPERATURE_RANGE, 'K')
+    if _positive('max_wire_temperature', config.max_wire_temperature) <= ambient:
         raise DriverConfigError(
             f'max_wire_temperature {config.max_wire_temperature!r} K must be above '
             f'ambient_temperature {config.ambient_temperature!r} K')
@@ -192,6 +204,21 @@ def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
         config.max_wire_temperature, description.max_wire_temperature_ceiling,
         f'the ceiling of robot {description.id!r} (driver.max_wire_temperature_ceiling)')
     return config
+
+
+def check_in_range(name: str, value: Any, bounds: tuple[float, float], unit: str) -> float:
+    """Validate a number [``unit``] within the closed interval ``bounds``; return it as float.
+
+    Raises
+    ------
+    DriverConfigError
+        Naming the parameter, the value and the range.
+    """
+    lo, hi = bounds
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not lo <= float(value) <= hi:
+        raise DriverConfigError(f'{name} must be in [{lo:g}, {hi:g}] {unit}, got {value!r}')
+    return float(value)
 
 
 def check_command_timeout(value: Any, bound: float, what: str) -> float:
@@ -244,6 +271,8 @@ def check_runtime_guard(name: str, value: Any, start: DriverConfig, description:
       above it and not 0 (the rule off); 0 at start means no limit, so any value is a tightening;
     * ``sensing_current`` [A]: not above its start value (it flows whatever the watchdog says
       and is the threshold of the on-time rule). Its bound by the wire limits is the node's;
+    * ``on_time_recovery`` [s]: not below its start value;
+    * ``reconnect_delay``, ``reconnect_max_delay`` [s]: within their ranges;
     * ``publish_rate`` [Hz]: not below its start value (the watchdog, the thermal guard and the
       open-circuit check run once per tick, so a slower tick delays each of them). Its range is
       the node's descriptor.
@@ -275,6 +304,16 @@ def check_runtime_guard(name: str, value: Any, start: DriverConfig, description:
             raise DriverConfigError(
                 f'max_on_time {value!r} s is above its start value {start.max_on_time!r} s: a '
                 f'longer on-time would weaken the on-time rule')
+    elif name == 'on_time_recovery':
+        value = check_in_range(name, value, ON_TIME_RECOVERY_RANGE, 's')
+        if value < start.on_time_recovery:
+            raise DriverConfigError(
+                f'on_time_recovery {value!r} s is below its start value '
+                f'{start.on_time_recovery!r} s: a faster recovery would weaken the on-time '
+                f'budget, so at runtime it may only be raised')
+    elif name in ('reconnect_delay', 'reconnect_max_delay'):
+        check_in_range(name, value, RECONNECT_DELAY_RANGE if name == 'reconnect_delay'
+                       else RECONNECT_MAX_DELAY_RANGE, 's')
     elif name == 'publish_rate':
         value = _positive('publish_rate', value)
         if value < start.publish_rate:

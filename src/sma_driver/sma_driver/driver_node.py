@@ -12,6 +12,15 @@ Every current passes :class:`sma_driver.safety.SafetySupervisor` first. A
 ERROR on ``/diagnostics``, commands zero where it can, closes the backend and reopens it with
 exponential backoff (``reconnect_delay`` doubling up to ``reconnect_max_delay``), then resumes
 publishing. See the package README for parameters, topics and services.
+
+Clocks: the tick, the diagnostics timer, the command watchdog, the thermal estimate, the on-time
+budget and the reconnect timers run on the steady (monotonic) clock, whatever ``use_sim_time``
+says; ROS time only stamps the messages. ``use_sim_time`` is fixed at start (a run-time change
+is refused): a ``/clock`` that stops or runs slow cannot stretch a guard.
+
+Lifecycle requests: every ``change_state`` request is answered; a transition that is not
+available from the current state (or an unknown id or label) is refused (``success`` false,
+the reason logged), never raised out of the executor.
 """
 
 from __future__ import annotations
@@ -19,13 +28,16 @@ from __future__ import annotations
 import array
 import math
 import sys
+import time
 from typing import Any
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -42,9 +54,10 @@ from std_srvs.srv import SetBool, Trigger
 from . import diagnostics
 from .backends import BACKEND_PARAMS, create_backend
 from .backends.base import Health, reset_faults
-from .config import (BACKEND_NAMES, COMMAND_TIMEOUT_CEILING, EXECUTORS, PUBLISH_RATE_RANGE,
-                     DriverConfig, absolute_limits, check_max_current, check_runtime_guard,
-                     driver_defaults, validate_config, wire_thermal_models)
+from .config import (AMBIENT_TEMPERATURE_RANGE, BACKEND_NAMES, COMMAND_TIMEOUT_CEILING, EXECUTORS,
+                     ON_TIME_RECOVERY_RANGE, PUBLISH_RATE_RANGE, RECONNECT_DELAY_RANGE,
+                     RECONNECT_MAX_DELAY_RANGE, DriverConfig, absolute_limits, check_max_current,
+                     check_runtime_guard, driver_defaults, validate_config, wire_thermal_models)
 from .errors import BackendError, CommandRejected, DriverConfigError
 from .safety import SafetySupervisor, ThermalGuard
 from sma_kinematics.parameters import descriptor as _descriptor
@@ -55,6 +68,9 @@ REJECT_LOG_PERIOD = 1.0     # s between log lines about rejected commands
 DIAGNOSTICS_PERIOD = 1.0    # s
 EXIT_BAD_CONFIG = 2
 SPIN_TIMEOUT = 0.1          # s, longest wait in spin_once: the reaction time to a signal
+# A: a measured current within this of zero below it is ADC noise of a unipolar source and is
+# published as 0; a more negative one is published as measured (a wiring fault to see)
+NEGATIVE_NOISE = 0.005
 
 _D, _I, _S, _B = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER,
                   ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL)
@@ -91,6 +107,8 @@ class DriverNode(LifecycleNode):
             _descriptor('shipped robot id or robot description YAML path', _S,
                         read_only=True)).value
         self.description = load_robot(robot)
+        # the guards' clock: monotonic whatever use_sim_time says (ROS time stamps messages)
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.config = validate_config(self._declare_parameters(robot), self.description)
         self.start_config = self.config     # the bounds of the guards at runtime
         d = self.description
@@ -98,7 +116,8 @@ class DriverNode(LifecycleNode):
         self.n = len(self.wire_ids)
         guard = ThermalGuard(wire_thermal_models(d, self._defaults),
                              self.config.ambient_temperature, self.config.max_wire_temperature,
-                             self.config.max_on_time, self.config.sensing_current)
+                             self.config.max_on_time, self.config.sensing_current,
+                             self.config.on_time_recovery)
         self.supervisor = SafetySupervisor(
             absolute_limits(d), d.max_channels_on, guard, self.config.command_timeout,
             self.config.max_current, self.config.sensing_current, names=self.wire_ids)
@@ -127,10 +146,11 @@ class DriverNode(LifecycleNode):
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_states = self.create_publisher(JointState, 'wire_states', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', qos)
-        self.pub_sim_sections = self.pub_sim_tip = None
+        self.pub_sim_sections = self.pub_sim_tip = self.pub_sim_wires = None
         if self.config.backend == 'sim':
             self.pub_sim_sections = self.create_publisher(JointState, 'sim/sections', qos)
             self.pub_sim_tip = self.create_publisher(PoseStamped, 'sim/tip_pose', qos)
+            self.pub_sim_wires = self.create_publisher(JointState, 'sim/wires', qos)
         # current_command is a forward-command interface: only the newest command matters
         # (each one replaces the last), so a keep-last-1 queue lets a flood overwrite stale
         # commands in the middleware instead of queueing callbacks ahead of the tick
@@ -142,7 +162,11 @@ class DriverNode(LifecycleNode):
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=self._steady)
+        # rclpy's change_state service raises RCLError out of the executor for a transition
+        # that is not available now: answer every request instead
+        self._lifecycle_change_state = self._service_change_state.callback
+        self._service_change_state.callback = self._on_change_state
 
         # the hot path's preallocated objects: one message, its arrays, scratch buffers
         self._states_msg = JointState()
@@ -161,6 +185,10 @@ class DriverNode(LifecycleNode):
                                                3 * len(d.section_ids))
         self._tip_msg = PoseStamped()
         self._tip_msg.header.frame_id = d.base_frame
+        self._wires_msg = JointState()
+        self._wires_msg.name = [f'{w}/{f}' for f in ('current', 'applied', 'temperature')
+                                for w in self.wire_ids]
+        self._wires_position = _float_field(self._wires_msg, 'position', 3 * self.n)
 
     # parameters ---------------------------------------------------------------------------
     def _declare_parameters(self, robot: str) -> DriverConfig:
@@ -200,16 +228,23 @@ class DriverNode(LifecycleNode):
                 'its start value', _D)).value
         cfg['ambient_temperature'] = p(
             'ambient_temperature', float(df['ambient_temperature']), _descriptor(
-                'ambient temperature of the thermal estimate [K]', _D, read_only=True)).value
+                    'ambient temperature of the thermal estimate [K]; the estimate assumes the '
+                'hotter of this and 293.15 K', _D, read_only=True,
+                float_range=AMBIENT_TEMPERATURE_RANGE)).value
         cfg['max_on_time'] = p('max_on_time', float(df['max_on_time']), _descriptor(
-            'longest continuous current on one channel [s]; 0 = no limit; if nonzero at start, '
-            'at runtime never raised nor 0', _D)).value
+            'on-time budget of one channel [s]: continuous current from a rested channel; '
+            '0 = no limit; if nonzero at start, at runtime never raised nor 0', _D)).value
+        cfg['on_time_recovery'] = p(
+            'on_time_recovery', float(df['on_time_recovery']), _descriptor(
+                'time off [s] in which a spent on-time budget drains back to empty; at runtime '
+                'never below its start value', _D, float_range=ON_TIME_RECOVERY_RANGE)).value
         cfg['reconnect_delay'] = p('reconnect_delay', float(df['reconnect_delay']), _descriptor(
             'first reconnect delay after a hardware fault [s] (doubles each failure)',
-            _D)).value
+            _D, float_range=RECONNECT_DELAY_RANGE)).value
         cfg['reconnect_max_delay'] = p(
             'reconnect_max_delay', float(df['reconnect_max_delay']), _descriptor(
-                'cap of the reconnect backoff [s]', _D)).value
+                'cap of the reconnect backoff [s]', _D,
+                float_range=RECONNECT_MAX_DELAY_RANGE)).value
         cfg['sim_truth_rate'] = p('sim_truth_rate', float(df['sim_truth_rate']), _descriptor(
             'rate of sim/sections and sim/tip_pose [Hz] (sim backend)', _D,
             read_only=True)).value
@@ -259,11 +294,13 @@ class DriverNode(LifecycleNode):
                             f'[0, {float(self.supervisor.limits.min())!r}] A')
                     check_runtime_guard(name, value, self.start_config, self.description)
                 elif name in ('command_timeout', 'max_wire_temperature', 'max_on_time',
-                              'publish_rate'):
+                              'on_time_recovery', 'publish_rate', 'reconnect_delay',
+                              'reconnect_max_delay'):
                     check_runtime_guard(name, value, self.start_config, self.description)
-                elif name in ('reconnect_delay', 'reconnect_max_delay'):
-                    if not (math.isfinite(value) and value > 0.0):
-                        raise DriverConfigError(f'{name} must be finite and > 0, got {value!r}')
+                elif name == 'use_sim_time':
+                    raise DriverConfigError(
+                        'use_sim_time is fixed at start on the driver (its guards run on the '
+                        'steady clock; ROS time only stamps messages)')
                 elif name == 'sim_link_down' and self.config.backend != 'sim':
                     raise DriverConfigError('sim_link_down only applies to backend sim')
         except DriverConfigError as exc:
@@ -284,11 +321,13 @@ class DriverNode(LifecycleNode):
                 self.supervisor.guard.max_temperature = float(value)
             elif name == 'max_on_time':
                 self.supervisor.guard.max_on_time = float(value)
+            elif name == 'on_time_recovery':
+                self.supervisor.guard.on_time_recovery = float(value)
             elif name == 'sim_link_down' and self.backend is not None:
                 self.backend.link_down = bool(value)
             elif name == 'publish_rate' and self._timer is not None:
                 self.destroy_timer(self._timer)
-                self._timer = self.create_timer(1.0 / value, self._tick)
+                self._timer = self.create_timer(1.0 / value, self._tick, clock=self._steady)
             if name in DriverConfig.__dataclass_fields__:
                 changes[name] = value
         if changes:
@@ -319,7 +358,8 @@ class DriverNode(LifecycleNode):
             self._on_fault(exc, self._now())
         self.applied = np.full(self.n, -1.0)   # force the first write
         self._apply(self._now())
-        self._timer = self.create_timer(1.0 / self.config.publish_rate, self._tick)
+        self._timer = self.create_timer(1.0 / self.config.publish_rate, self._tick,
+                                        clock=self._steady)
         self.get_logger().info(
             f'configured: robot {self.description.id!r}, backend {self.config.backend!r}, '
             f'{self.n} channels, {self.config.publish_rate:g} Hz')
@@ -377,9 +417,36 @@ class DriverNode(LifecycleNode):
                 pass
         self.applied = np.zeros(self.n)
 
+    def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response
+                         ) -> ChangeState.Response:
+        """Answer a lifecycle ``change_state`` request: run it if it is available from the
+        current state, otherwise refuse it (``success`` false) and log why."""
+        t = request.transition
+        available = {(tid, label) for tid, label, *_ in self._state_machine.available_transitions}
+        match = [tid for tid, label in available
+                 if (t.label and label == t.label) or (not t.label and tid == t.id)]
+        state = self._state_machine.current_state[1]
+        if not match:
+            names = sorted(f'{label} ({tid})' for tid, label in available)
+            self.get_logger().warning(
+                f'lifecycle request refused: transition {t.label or t.id!r} is not available '
+                f'in state {state!r} (available: {", ".join(names)})',
+                throttle_duration_sec=1.0)
+            response.success = False
+            return response
+        request.transition.id, request.transition.label = match[0], ''
+        try:
+            return self._lifecycle_change_state(request, response)
+        except Exception as exc:   # noqa: BLE001 - a request must never stop the driver
+            self.get_logger().error(f'lifecycle request {t.id!r} in state {state!r} failed: '
+                                    f'{exc}')
+            response.success = False
+            return response
+
     # the loop -----------------------------------------------------------------------------
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        """Seconds on the steady clock: the time base of every guard."""
+        return time.monotonic()
 
     def _apply(self, now: float) -> None:
         """Write the supervisor's output to the backend if it changed."""
@@ -443,8 +510,7 @@ class DriverNode(LifecycleNode):
         backend = self.backend
         if backend is None:
             return
-        now_ns = self.get_clock().now().nanoseconds
-        now = now_ns * 1e-9
+        now = time.monotonic()
         if self.fault:
             if now >= self._next_reconnect:
                 self._reconnect(now)
@@ -472,9 +538,11 @@ class DriverNode(LifecycleNode):
         self._last_sample_current = current
         self._last_sample_resistance = resistance
         msg = self._states_msg
-        _set_stamp(msg.header.stamp, now_ns)
+        _set_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
         self._position[:] = resistance
-        self._effort[:] = current
+        effort = self._effort
+        effort[:] = current
+        np.copyto(effort, 0.0, where=(effort < 0.0) & (effort > -NEGATIVE_NOISE))
         self.pub_states.publish(msg)
         if self.pub_sim_sections is not None and now - self._last_truth >= self._truth_period:
             self._last_truth = now
@@ -553,17 +621,27 @@ class DriverNode(LifecycleNode):
                 self._backend_cut.tobytes())
 
     def _publish_truth(self, stamp: Any) -> None:
-        """Publish the simulator's ground truth (sim backend) on sim/sections and sim/tip_pose.
+        """Publish the simulator's ground truth (sim backend) on sim/sections, sim/tip_pose and
+        sim/wires (``<wire>/current``: the true current [A], ``<wire>/applied``: the current the
+        physics is given [A], ``<wire>/temperature``: the true wire temperature [K]).
 
         Reuses one message of each type; the quaternion is the plain-float Shepperd method
         of :func:`sma_kinematics.messages.quaternion_from_matrix` (microseconds, where
         scipy's Rotation costs tens of them).
         """
         try:
-            arcs = [tuple(a) for a in self.backend.truth().arcs]
+            truth = self.backend.truth()
         except BackendError as exc:
             self._on_fault(exc, self._now())
             return
+        arcs = [tuple(a) for a in truth.arcs]
+        wires = self._wires_msg
+        wires.header.stamp.sec, wires.header.stamp.nanosec = stamp.sec, stamp.nanosec
+        n = self.n
+        self._wires_position[:n] = truth.current
+        self._wires_position[n:2 * n] = self.backend.applied_currents()
+        self._wires_position[2 * n:] = truth.temperature
+        self.pub_sim_wires.publish(wires)
         t = tip_transform(self.description, arcs)
         sections = self._sections_msg
         sections.header.stamp.sec, sections.header.stamp.nanosec = stamp.sec, stamp.nanosec

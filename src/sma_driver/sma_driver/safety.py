@@ -16,10 +16,13 @@ combines the rules below. Each rule is a small function or class with its own te
 * **Command watchdog** (:class:`Watchdog`): no valid command for ``command_timeout`` -> commanded
   currents fall to zero (the sensing current stays); the next valid command recovers.
 * **Overheat / energy guard** (:class:`ThermalGuard`): a lumped thermal estimate per wire from
-  the measured I^2 R against convection, and a continuous on-time limit per channel; a wire
-  above ``max_wire_temperature`` (or on for longer than ``max_on_time``) is tripped to zero,
-  latched until :meth:`SafetySupervisor.reset` -- which clears a trip only once the estimate has
-  cooled :data:`RESET_MARGIN` below the limit (or halfway to ambient, if that is closer).
+  the measured I^2 R against convection, and an on-time budget per channel; a wire above
+  ``max_wire_temperature`` (or whose budget is spent) is tripped to zero, latched until
+  :meth:`SafetySupervisor.reset` -- which clears a trip only once the estimate has cooled
+  :data:`RESET_MARGIN` below the limit (or halfway to ambient, if that is closer) and the
+  budget has recovered to :data:`BUDGET_RESET_FRACTION` of ``max_on_time``. The estimate's
+  ambient is never below :data:`AMBIENT_FLOOR` (a configured ambient that is too cold would
+  make the estimate run cool).
 * **E-stop latch** (:class:`EStopLatch`): zero current on every channel, sensing included, until
   reset.
 * **Enable**: a disabled driver applies no commanded current (sensing current only).
@@ -41,10 +44,34 @@ from .errors import CommandRejected, DriverConfigError
 
 RESET_MARGIN = 30.0     # K below max_wire_temperature before a tripped wire may be reset
 ON_MARGIN = 5.0e-3      # A above the sensing current that counts as "on" for the on-time rule
+# K: the ambient the thermal estimate assumes is the hotter of the configured one and this (a
+# room at 20 °C): a configured ambient below the real one would let the estimate run cool
+AMBIENT_FLOOR = 293.15
+# share of max_on_time the on-time budget must have drained back to before ~/reset clears a trip
+BUDGET_RESET_FRACTION = 0.5
+QUOTED_VALUES = 4       # values a rejection reason quotes at most (a command may be huge)
+
+
+def quote_values(arr: NDArray[np.float64], limit: int = QUOTED_VALUES) -> str:
+    """The first ``limit`` values of ``arr`` for a message, with the count of the rest."""
+    head = ', '.join(repr(float(v)) for v in arr[:limit])
+    rest = arr.size - limit
+    return f'[{head}, ... {rest} more]' if rest > 0 else f'[{head}]'
+
+
+def quote_channels(indices: NDArray[np.intp], limit: int = QUOTED_VALUES) -> str:
+    """The first ``limit`` channel indices for a message, with the count of the rest."""
+    head = ', '.join(str(int(k)) for k in indices[:limit])
+    rest = indices.size - limit
+    return f'[{head}, ... {rest} more]' if rest > 0 else f'[{head}]'
 
 
 def validate_command(values: ArrayLike, n_channels: int) -> NDArray[np.float64]:
     """Check a current command [A] and return it as a new float array of shape (n_channels,).
+
+    The length is checked first, in O(1) for any sized input (a message's ``data``), so a
+    command of millions of values costs nothing but its rejection; a reason quotes at most
+    :data:`QUOTED_VALUES` values.
 
     Raises
     ------
@@ -53,24 +80,33 @@ def validate_command(values: ArrayLike, n_channels: int) -> NDArray[np.float64]:
         message quotes the offending value(s).
     """
     try:
+        size = len(values)  # type: ignore[arg-type]
+    except TypeError:
+        size = None
+    if size == 0:
+        raise CommandRejected(f'current command is empty; expected {n_channels} values [A]')
+    if size is not None and size != n_channels:
+        raise CommandRejected(f'current command has {size} values, expected {n_channels}')
+    try:
         arr = np.array(values, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise CommandRejected(f'current command is not numeric: {values!r}') from exc
+        raise CommandRejected(
+            f'current command is not numeric: {str(values)[:80]!r}') from exc
     if arr.size == 0:
         raise CommandRejected(f'current command is empty; expected {n_channels} values [A]')
     if arr.size != n_channels:
-        raise CommandRejected(
-            f'current command has {arr.size} values, expected {n_channels}: {arr.tolist()!r}')
+        raise CommandRejected(f'current command has {arr.size} values, expected {n_channels}')
     bad = ~np.isfinite(arr)
     if bad.any():
         raise CommandRejected(
             f'current command holds non-finite values at channels '
-            f'{np.flatnonzero(bad).tolist()!r}: {arr.tolist()!r}')
+            f'{quote_channels(np.flatnonzero(bad))}: {quote_values(arr)}')
     neg = arr < 0.0
     if neg.any():
         raise CommandRejected(
             f'current command holds negative currents at channels '
-            f'{np.flatnonzero(neg).tolist()!r}: {arr.tolist()!r} (current sources are unipolar)')
+            f'{quote_channels(np.flatnonzero(neg))}: {quote_values(arr)} (current sources are '
+            f'unipolar)')
     return arr
 
 
@@ -160,8 +196,18 @@ class ThermalGuard:
 
     The estimate integrates, per wire, C dT/dt = I^2 R - G (T - T_amb) exactly for piecewise
     constant power over each step (stable for any dt), with R the measured resistance (the
-    nominal resistance where it is NaN). Channels without geometry (NaN heat capacity) have no
-    estimate (NaN temperature) and are guarded by the on-time rule only.
+    nominal resistance where it is NaN) and T_amb the hotter of the configured ambient and
+    :data:`AMBIENT_FLOOR`. Channels without geometry (NaN heat capacity) have no estimate (NaN
+    temperature) and are guarded by the on-time budget only.
+
+    The on-time budget is a leaky bucket per channel: it fills by one second per second of
+    current above ``sensing_current`` + :data:`ON_MARGIN` (for a source of fixed current, as
+    the tendril's relay-switched 1 A source, that is the energy in) and drains at
+    ``max_on_time / on_time_recovery`` per second while the channel is off (the cooling out).
+    It trips the channel when it holds more than ``max_on_time``: from a recovered channel
+    that is ``max_on_time`` of continuous current, and no train of short gaps or resets can
+    stretch it (a 15 ms gap drains ``15 ms * max_on_time / on_time_recovery``). The sustained
+    duty it allows is ``r / (1 + r)`` with ``r = max_on_time / on_time_recovery``.
 
     Parameters
     ----------
@@ -170,29 +216,41 @@ class ThermalGuard:
     ambient_temperature, max_temperature : float
         [K].
     max_on_time : float
-        Longest continuous time [s] a channel may carry more than ``sensing_current`` +
-        :data:`ON_MARGIN`; 0 disables the rule.
+        On-time budget [s] of a channel; 0 disables the rule.
     sensing_current : float
         [A].
+    on_time_recovery : float
+        Time [s] off in which a spent budget drains back to empty (default: 2 *
+        ``max_on_time``).
     """
 
     def __init__(self, models: Sequence[WireThermal], ambient_temperature: float,
                  max_temperature: float, max_on_time: float = 0.0,
-                 sensing_current: float = 0.0):
+                 sensing_current: float = 0.0, on_time_recovery: float | None = None):
         self.capacity = np.array([m.heat_capacity for m in models], dtype=float)
         self.conductance = np.array([m.conductance for m in models], dtype=float)
         self.nominal_resistance = np.array([m.nominal_resistance for m in models], dtype=float)
-        self.ambient = float(ambient_temperature)
+        self.ambient = max(float(ambient_temperature), AMBIENT_FLOOR)
         self.max_temperature = float(max_temperature)
         self.max_on_time = float(max_on_time)
+        self.on_time_recovery = (2.0 * self.max_on_time if on_time_recovery is None
+                                 else float(on_time_recovery))
         self.sensing_current = float(sensing_current)
         self.modelled = np.isfinite(self.capacity)
         n = len(models)
         self.temperature = np.where(self.modelled, self.ambient, np.nan)
-        self.on_time = np.zeros(n)
+        self.on_time = np.zeros(n)       # the on-time budget in use [s]
         self.tripped = np.zeros(n, dtype=bool)
         self.trip_reason = [''] * n
         self._i, self._power, self._decay = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._on = np.zeros(n, dtype=bool)
+
+    @property
+    def drain_rate(self) -> float:
+        """Rate [s/s] at which an off channel's on-time budget drains."""
+        if self.max_on_time <= 0.0 or self.on_time_recovery <= 0.0:
+            return math.inf
+        return self.max_on_time / self.on_time_recovery
 
     def update(self, current: NDArray[np.float64], resistance: NDArray[np.float64],
                dt: float) -> list[int]:
@@ -203,10 +261,10 @@ class ThermalGuard:
         list of int
             Channels newly tripped by this step.
         """
-        if dt <= 0.0:
+        if not dt > 0.0:
             return []
         # in place on preallocated buffers: this runs on every driver tick (up to 2 kHz)
-        i, power, decay = self._i, self._power, self._decay
+        i, power, decay, on = self._i, self._power, self._decay, self._on
         np.abs(np.asarray(current, dtype=float), out=i)
         np.copyto(i, 0.0, where=np.isnan(i))
         res = np.asarray(resistance, dtype=float)
@@ -225,12 +283,13 @@ class ThermalGuard:
         temp -= t_ss
         temp *= decay
         temp += t_ss
-        on = i > self.sensing_current + ON_MARGIN
-        self.on_time += dt
-        self.on_time *= on
+        np.greater(i, self.sensing_current + ON_MARGIN, out=on)
+        budget = self.on_time
+        budget += np.where(on, dt, -dt * self.drain_rate)
+        np.maximum(budget, 0.0, out=budget)
         trip = temp > self.max_temperature               # False where NaN
         if self.max_on_time > 0.0:
-            trip |= self.on_time > self.max_on_time
+            trip |= budget > self.max_on_time
         trip &= ~self.tripped
         if not trip.any():
             return []
@@ -243,7 +302,8 @@ class ThermalGuard:
                     f'{self.max_temperature:.1f} K')
             else:
                 self.trip_reason[k] = (
-                    f'on for {self.on_time[k]:.1f} s > max_on_time {self.max_on_time:.1f} s')
+                    f'on-time budget spent: {budget[k]:.1f} s > max_on_time '
+                    f'{self.max_on_time:.1f} s (drains back in {self.on_time_recovery:g} s off)')
             new.append(int(k))
         return new
 
@@ -254,18 +314,25 @@ class ThermalGuard:
         margin = min(RESET_MARGIN, 0.5 * (self.max_temperature - self.ambient))
         return self.max_temperature - margin
 
-    def reset(self) -> list[int]:
-        """Clear the trips of channels that have cooled; return the channels still tripped.
+    @property
+    def reset_budget(self) -> float:
+        """On-time budget [s] a tripped channel must have drained to before it may be reset."""
+        return BUDGET_RESET_FRACTION * self.max_on_time
 
-        A modelled wire may be reset once its estimate is below :attr:`reset_temperature`;
-        an on-time trip clears at once (its on-time restarts from zero).
+    def reset(self) -> list[int]:
+        """Clear the trips of channels that have recovered; return the channels still tripped.
+
+        A tripped channel may be reset once its estimate (if modelled) is below
+        :attr:`reset_temperature` and, with the on-time rule on, its budget has drained to
+        :attr:`reset_budget`; the budget is not cleared by a reset.
         """
         cool = ~self.modelled | (self.temperature < self.reset_temperature)
+        if self.max_on_time > 0.0:
+            cool &= self.on_time <= self.reset_budget
         clear = self.tripped & cool
         self.tripped &= ~clear
         for k in np.flatnonzero(clear):
             self.trip_reason[k] = ''
-            self.on_time[k] = 0.0
         return np.flatnonzero(self.tripped).tolist()
 
 
@@ -423,9 +490,13 @@ class SafetySupervisor:
         self.estop.reset()
         still = self.guard.reset()
         if still:
+            g = self.guard
             names = [self.names[k] for k in still]
-            return False, (f'e-stop released; wires {names!r} still too hot to reset '
-                           f'(estimate above {self.guard.reset_temperature:.1f} K)')
+            why = [f'estimate above {g.reset_temperature:.1f} K']
+            if g.max_on_time > 0.0:
+                why.append(f'or on-time budget above {g.reset_budget:g} s of {g.max_on_time:g} s')
+            return False, (f'e-stop released; wires {names!r} not recovered yet '
+                           f'({" ".join(why)})')
         return True, 'e-stop and trips reset'
 
     def state(self, now: float) -> SafetyState:

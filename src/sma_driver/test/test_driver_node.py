@@ -382,14 +382,20 @@ def test_float_field_view_writes_into_the_message_in_place():
 
 
 def test_tick_publishes_the_sample_it_took(inprocess_driver):
+    """The message carries the tick's sample, stamped on ROS time; the tick's own time (the
+    guards' time base) is the steady clock."""
     node = inprocess_driver
     time.sleep(0.01)
+    ros0, steady0 = node.get_clock().now().nanoseconds, time.monotonic()
     node._tick()
+    ros1, steady1 = node.get_clock().now().nanoseconds, time.monotonic()
     msg = node._states_msg
-    np.testing.assert_array_equal(np.asarray(msg.effort), node._last_sample_current)
+    np.testing.assert_array_equal(np.asarray(msg.effort),
+                                  np.maximum(node._last_sample_current, 0.0))
     np.testing.assert_array_equal(np.asarray(msg.position), node._last_sample_resistance)
     stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-    assert abs(stamp_ns * 1e-9 - node._last_tick) < 1e-6
+    assert ros0 <= stamp_ns <= ros1
+    assert steady0 <= node._last_tick <= steady1
 
 
 def test_sim_truth_pose_is_the_kinematics_of_the_truth_sections(inprocess_driver):

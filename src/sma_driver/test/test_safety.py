@@ -13,8 +13,8 @@ from sma_driver.config import (COMMAND_TIMEOUT_CEILING, DriverConfig, WireTherma
                                material_thermal_constants, validate_config,
                                wire_thermal_models)
 from sma_driver.errors import CommandRejected, DriverConfigError
-from sma_driver.safety import (ON_MARGIN, RESET_MARGIN, EStopLatch, SafetySupervisor,
-                               ThermalGuard, Watchdog, check_relay_topology, clamp,
+from sma_driver.safety import (AMBIENT_FLOOR, ON_MARGIN, RESET_MARGIN, EStopLatch,
+                               SafetySupervisor, ThermalGuard, Watchdog, check_relay_topology, clamp,
                                validate_command)
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import load_robot, parse_robot_description
@@ -318,8 +318,75 @@ def test_on_time_rule_trips_a_zone_held_on_too_long():
     assert sup.observe(cur, np.full(15, math.nan), limit - 0.1) == []
     assert sup.observe(cur, np.full(15, math.nan), 0.2) == [0]
     assert 'max_on_time' in sup.guard.trip_reason[0]
-    ok, _ = sup.reset()              # on-time trips clear at once
-    assert ok
+    ok, message = sup.reset()        # the budget has not drained: the trip stays
+    assert not ok and 'on-time budget above 7.5 s' in message
+    # off, the 15.1 s budget drains at 15 s / 30 s per second: below 7.5 s after 15.2 s
+    off = np.zeros(15)
+    sup.observe(off, np.full(15, math.nan), 15.0)
+    assert not sup.reset()[0]
+    sup.observe(off, np.full(15, math.nan), 0.3)
+    ok, _ = sup.reset()
+    assert ok and not sup.guard.tripped[0]
+    assert sup.guard.on_time[0] == pytest.approx(15.1 - 15.3 * 0.5)   # reset keeps the budget
+
+
+def test_on_time_budget_is_not_reset_by_short_gaps():
+    """A 15 ms gap every 2.5 s (97 % duty) trips within one budget (issue: the stopwatch
+    restarted at every gap and never tripped)."""
+    atbr = load_robot('atbr_tendril')
+    sup = make_supervisor(atbr)
+    on, off = np.zeros(15), np.zeros(15)
+    on[0] = 1.0
+    nan = np.full(15, math.nan)
+    t, dt, tripped_at = 0.0, 0.005, None
+    while t < 30.0 and tripped_at is None:
+        gap = (t % 2.5) > 2.5 - 0.015
+        if sup.observe(off if gap else on, nan, dt):
+            tripped_at = t
+        t += dt
+    # on 2.485 s of every 2.5 s, each gap drains 15 ms * 0.5: the budget reaches 15 s at
+    # about 15.1 s (the stopwatch rule allowed it forever)
+    assert tripped_at is not None and 15.0 < tripped_at < 15.3, tripped_at
+
+
+def test_on_time_budget_sustained_duty_is_r_over_one_plus_r():
+    """max_on_time 15 s, recovery 30 s (r = 0.5): 33 % duty holds, 36 % duty trips."""
+    atbr = load_robot('atbr_tendril')
+    nan = np.full(15, math.nan)
+    for duty, trips in ((0.32, False), (0.36, True)):
+        sup = make_supervisor(atbr)
+        on, off = np.zeros(15), np.zeros(15)
+        on[0] = 1.0
+        period, dt, tripped = 10.0, 0.01, False
+        for k in range(int(600.0 / dt)):
+            phase = (k * dt) % period
+            tripped |= bool(sup.observe(on if phase < duty * period else off, nan, dt))
+        assert tripped is trips, (duty, sup.guard.on_time[0])
+
+
+def test_estimate_ambient_is_never_below_the_floor(goergen):
+    models = wire_thermal_models(goergen)
+    assert ThermalGuard(models, 240.0, 473.15).ambient == AMBIENT_FLOOR
+    assert ThermalGuard(models, 310.0, 473.15).ambient == 310.0
+    cold = ThermalGuard(models, 240.0, 473.15)
+    room = ThermalGuard(models, AMBIENT_FLOOR, 473.15)
+    for g in (cold, room):
+        g.update(np.full(3, 0.6), np.full(3, 5.0), 1.0)
+    np.testing.assert_array_equal(cold.temperature, room.temperature)
+
+
+def test_rejection_of_a_huge_command_quotes_a_few_values():
+    huge = np.full(1_000_000, math.nan)
+    with pytest.raises(CommandRejected) as err:
+        validate_command(huge, 3)
+    assert len(str(err.value)) < 200 and '1000000 values' in str(err.value)
+    with pytest.raises(CommandRejected) as err:
+        validate_command([math.nan, 1.0, -1.0], 3)
+    assert 'nan' in str(err.value)
+    values = [math.nan] * 40
+    with pytest.raises(CommandRejected) as err:
+        validate_command(values, 40)
+    assert '36 more' in str(err.value) and len(str(err.value)) < 200
 
 
 def test_on_time_counts_only_above_sensing_margin(goergen):
@@ -329,6 +396,18 @@ def test_on_time_counts_only_above_sensing_margin(goergen):
 
 
 # config ------------------------------------------------------------------------------------
+@pytest.mark.parametrize('field, value, match', [
+    ('ambient_temperature', 1.0, r'ambient_temperature must be in \[233.15, 333.15\] K, got 1.0'),
+    ('ambient_temperature', 400.0, r'ambient_temperature must be in \[233.15, 333.15\] K'),
+    ('reconnect_delay', 5e-324, r'reconnect_delay must be in \[0.01, 60\] s'),
+    ('reconnect_max_delay', 1e308, r'reconnect_max_delay must be in \[0.01, 600\] s'),
+    ('on_time_recovery', 0.0, r'on_time_recovery must be in \[1, 3600\] s'),
+])
+def test_config_bounds_the_parameters_that_feed_a_guard(goergen, field, value, match):
+    with pytest.raises(DriverConfigError, match=match):
+        validate_config(DriverConfig(**{field: value}), goergen)
+
+
 def test_config_rejects_max_current_above_description(goergen):
     with pytest.raises(DriverConfigError, match=r'max_current 0.7 A would raise'):
         validate_config(DriverConfig(max_current=0.7), goergen)
@@ -439,7 +518,12 @@ TENDRIL_START = DriverConfig(robot='atbr_tendril', max_on_time=15.0, sensing_cur
     (GOERGEN_START, 'publish_rate', math.nan, 'publish_rate must be finite'),
     (GOERGEN_START, 'publish_rate', 200.0, None),
     (GOERGEN_START, 'publish_rate', 1e9, None),      # its upper bound is the node's descriptor
-    (GOERGEN_START, 'reconnect_delay', 1e9, None),   # not a guard
+    (GOERGEN_START, 'reconnect_delay', 1.0, None),
+    (GOERGEN_START, 'reconnect_delay', 1e308, r'reconnect_delay must be in \[0.01, 60\] s'),
+    (GOERGEN_START, 'reconnect_max_delay', 5e-324, r'reconnect_max_delay must be in \[0.01, 600'),
+    (GOERGEN_START, 'reconnect_max_delay', math.nan, 'reconnect_max_delay must be in'),
+    (TENDRIL_START, 'on_time_recovery', 10.0, r'on_time_recovery 10.0 s is below its start'),
+    (TENDRIL_START, 'on_time_recovery', 60.0, None),
 ])
 def test_runtime_guard_change_may_tighten_never_weaken(goergen, tendril, start, name, value,
                                                        match):
