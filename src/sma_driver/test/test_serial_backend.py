@@ -324,9 +324,11 @@ def test_disconnect_raises_backend_error_then_reconnects_and_restores(board_fact
 
 
 def test_explicit_reopen_after_the_board_restarts(board_factory, tmp_path: Path) -> None:
+    """The driver's replug path (close, open) is counted in health() as a reconnect."""
     board = board_factory('--seed', '1')
     backend = SerialBackend(GOERGEN, str(board.link))
     backend.open()
+    assert backend.counters['reconnects'] == 0 and '0 reconnects' in backend.health().message
     backend.set_currents(np.array([0.1, 0.0, 0.0]))
     assert board.stop() == 0 and not board.link.exists()
     with pytest.raises(BackendError):
@@ -338,6 +340,8 @@ def test_explicit_reopen_after_the_board_restarts(board_factory, tmp_path: Path)
         backend.open()
         s = backend.sample()
         np.testing.assert_allclose(s.current, 0.0, atol=1e-3)      # a new board starts at zero
+        assert backend.counters['reconnects'] == 1
+        assert '1 reconnects' in backend.health().message
         backend.close()
     finally:
         again.stop()

@@ -110,6 +110,7 @@ class SerialBackend:
         self._seq = 0
         self._lock = threading.RLock()
         self._wanted_open = False
+        self._opened_before = False
         self._last_attempt = -math.inf
         self._down_reason = 'not opened'
         self._last_feed = -math.inf
@@ -139,6 +140,11 @@ class SerialBackend:
             self._command = np.zeros(self.channel_count)
             self._close_port()
             self._connect()
+            # a successful open after an earlier one is a reconnect (the driver's fault path
+            # closes and reopens the backend after a replug)
+            if self._opened_before:
+                self.counters['reconnects'] += 1
+            self._opened_before = True
 
     def set_currents(self, currents: NDArray[np.float64]) -> None:
         """Apply ``currents`` [A] (shape (channel_count,)); waits for the board's SET_ACK.
