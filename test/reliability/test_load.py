@@ -80,10 +80,12 @@ class ReliableStamps:
 
 
 def _stamp_rate(states: list, t0: float, t1: float) -> float:
-    stamps = [m[1] for m in states if t0 <= m[0] <= t1]
-    if len(stamps) < 2:
-        return 0.0
-    return (len(stamps) - 1) / (stamps[-1] - stamps[0])
+    """Rate [Hz] of the samples the driver stamped within wall-clock [t0, t1] [s].
+
+    Judged on the driver's stamps (ROS time, this machine's clock), after the late ones have
+    arrived: a test process starved by the same load would otherwise count its own lateness.
+    """
+    return len([m for m in states if t0 <= m[1] <= t1]) / (t1 - t0)
 
 
 @pytest.mark.timeout(90)
@@ -91,20 +93,23 @@ def test_current_command_flood_does_not_starve_wire_states(ros_graph, probe):
     drv = ros_graph.start('sma_driver', 'driver', params={'publish_rate': NOMINAL})
     stamps = ReliableStamps(probe)
     probe.wait_states(20, timeout=30.0)
-    t_q = time.monotonic()
+    t_q = time.time()
     ros_graph.spin_for(2.0)
-    quiet = _stamp_rate(stamps.states, t_q, time.monotonic())
+    quiet = _stamp_rate(stamps.states, t_q, time.time() - 0.2)
     flooder, log = _flood(ros_graph, 'current_command', WINDOW + 1.5)
     probe.wait_for(lambda: 'flooding' in log.read_text(), timeout=20.0, message='flood')
-    t0 = time.monotonic() + 0.5
+    t0 = time.time() + 0.5
     ros_graph.spin_for(WINDOW)
-    flooded = _stamp_rate(stamps.states, t0, time.monotonic())
+    t1 = time.time()
+    applied = probe.effort(0.2)[0]      # while the flood still feeds the watchdog
     flooder.wait(timeout=30.0)
+    ros_graph.spin_for(0.5)             # the samples of the window still on their way
+    flooded = _stamp_rate(stamps.states, t0, t1)
     sent = log.read_text()
     print(f'current_command flood: {sent.strip()}; wire_states {quiet:.1f} Hz before, '
           f'{flooded:.1f} Hz during')
     assert drv.alive()
-    assert probe.effort(0.2)[0] == pytest.approx(0.1, abs=0.01), 'flood commands not applied'
+    assert applied == pytest.approx(0.1, abs=0.01), 'flood commands not applied'
     assert flooded >= RATE_TOLERANCE * quiet, (
         f'wire_states {flooded:.1f} Hz under a {FLOOD:g} Hz flood ({sent.strip()}); '
         f'{quiet:.1f} Hz before')
@@ -117,18 +122,19 @@ def test_setpoint_flood_does_not_starve_the_control_loop(ros_graph, probe):
     stamps = ReliableStamps(probe)
     probe.wait_states(20, timeout=30.0)
     probe.wait_for(lambda: len(probe.commands) > 20, timeout=30.0, message='controller up')
-    t_q = time.monotonic()
+    t_q, w_q = time.monotonic(), time.time()
     ros_graph.spin_for(2.0)
-    quiet = _stamp_rate(stamps.states, t_q, time.monotonic())
+    quiet = _stamp_rate(stamps.states, w_q, time.time() - 0.2)
     quiet_cmd = len([t for t, _ in probe.commands if t >= t_q]) / (time.monotonic() - t_q)
     flooder, log = _flood(ros_graph, 'setpoint/wires', WINDOW + 1.5)
     probe.wait_for(lambda: 'flooding' in log.read_text(), timeout=20.0, message='flood')
-    t0 = time.monotonic() + 0.5
+    t0, w0 = time.monotonic() + 0.5, time.time() + 0.5
     ros_graph.spin_for(WINDOW)
-    t1 = time.monotonic()
+    t1, w1 = time.monotonic(), time.time()
     flooder.wait(timeout=30.0)
+    ros_graph.spin_for(0.5)             # the samples of the window still on their way
     assert drv.alive() and ctl.alive()
-    rate = _stamp_rate(stamps.states, t0, t1)
+    rate = _stamp_rate(stamps.states, w0, w1)
     commands = [t for t, _ in probe.commands if t0 <= t <= t1]
     cmd_rate = len(commands) / (t1 - t0)
     print(f'setpoint flood: {log.read_text().strip()}; wire_states {quiet:.1f} -> {rate:.1f} '

@@ -152,11 +152,14 @@ class DriverNode(LifecycleNode):
             self.pub_sim_tip = self.create_publisher(PoseStamped, 'sim/tip_pose', qos)
             self.pub_sim_wires = self.create_publisher(JointState, 'sim/wires', qos)
         # current_command is a forward-command interface: only the newest command matters
-        # (each one replaces the last), so a keep-last-1 queue lets a flood overwrite stale
-        # commands in the middleware instead of queueing callbacks ahead of the tick
+        # (each one replaces the last). The tick takes it from a keep-last-1 queue, and no
+        # executor callback runs per message: a flood overwrites commands in the middleware
+        # (about 20 µs of its receive thread each) instead of costing the process a Python
+        # callback each (about 75 µs) that competes with the tick
         command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(Float64MultiArray, 'current_command', self._on_command,
-                                 command_qos)
+        self._command_sub = self.create_subscription(
+            Float64MultiArray, 'current_command', self._on_command, command_qos)
+        self._subscriptions.remove(self._command_sub)     # polled by _take_command, not spun
         self.create_service(Trigger, '~/estop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
@@ -189,6 +192,12 @@ class DriverNode(LifecycleNode):
         self._wires_msg.name = [f'{w}/{f}' for f in ('current', 'applied', 'temperature')
                                 for w in self.wire_ids]
         self._wires_position = _float_field(self._wires_msg, 'position', 3 * self.n)
+
+    def destroy_node(self) -> None:
+        """Destroy the polled command subscription (the node's list no longer holds it), then
+        the node."""
+        self._command_sub.destroy()
+        super().destroy_node()
 
     # parameters ---------------------------------------------------------------------------
     def _declare_parameters(self, robot: str) -> DriverConfig:
@@ -510,6 +519,7 @@ class DriverNode(LifecycleNode):
         backend = self.backend
         if backend is None:
             return
+        self._take_command()
         now = time.monotonic()
         if self.fault:
             if now >= self._next_reconnect:
@@ -676,11 +686,21 @@ class DriverNode(LifecycleNode):
         return 'inactive' if self.backend is not None else 'unconfigured'
 
     # commands and services ----------------------------------------------------------------
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        """Validate and store a command (cheap); the next tick applies it to the hardware.
+    def _take_command(self) -> None:
+        """Take the newest ``current_command`` waiting in the middleware (if any)."""
+        try:
+            taken = self._command_sub.handle.take_message(Float64MultiArray, False)
+        except Exception as exc:   # noqa: BLE001 - a message the middleware cannot convert
+            self.supervisor.rejected_count += 1
+            self.supervisor.last_reject_reason = f'current_command not taken: {exc}'[:200]
+            return
+        if taken is not None:
+            self._on_command(taken[0])
 
-        No hardware access here: a flood of commands then costs one validation each and
-        cannot starve the tick (at most one tick period, 1 / ``publish_rate``, of latency).
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        """Validate and store a command (cheap); this tick applies it to the hardware.
+
+        A command waits at most one tick period (1 / ``publish_rate``) in the middleware.
         """
         now = self._now()
         try:
