@@ -48,6 +48,12 @@ NITI_DENSITY = 6450.0               # kg/m^3
 NITI_SPECIFIC_HEAT = 837.0          # J/(kg K)
 NITI_RESISTIVITY = 1.0e-6           # Ω m (upper end: conservative)
 CONVECTION_COEFFICIENT = 100.0      # W/(m^2 K)
+# The estimate's convective conductance is this share of the one the constants give: a
+# calibrated description matches the wire in still air, but the guard's estimate must run
+# hotter than the wire, not level with it (with the physics' own constants it ran 2-3 K cooler
+# than the simulated wire under 0.6 A, which let the true wire pass the limit before the trip);
+# 0.8 covers the spread of still-air convection around a thin wire with orientation and draughts
+GUARD_CONVECTION_SHARE = 0.8
 
 DEFAULTS: dict[str, Any] = {
     'publish_rate': 200.0,          # Hz
@@ -156,8 +162,8 @@ def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
     :data:`PUBLISH_RATE_RANGE`; ``max_current`` > 0 and not above the largest absolute limit of
     the description; ``sensing_current`` not above the smallest effective wire limit;
     ``reconnect_delay`` <= ``reconnect_max_delay``, each within its range;
-    ``ambient_temperature`` within :data:`AMBIENT_TEMPERATURE_RANGE`; ``max_wire_temperature`` above
-    ``ambient_temperature`` and not above the description's ``max_wire_temperature_ceiling``;
+    ``ambient_temperature`` within :data:`AMBIENT_TEMPERATURE_RANGE`; ``max_wire_temperature``
+    above ``ambient_temperature`` and not above the description's ``max_wire_temperature_ceiling``;
     ``command_timeout`` not above :data:`COMMAND_TIMEOUT_CEILING`.
 
     Raises
@@ -386,7 +392,8 @@ def wire_thermal_models(description: Any, defaults: Mapping[str, Any] | None = N
     """Thermal constants of every wire from its geometry (diameter, length, strands).
 
     Mass m = density * strands * pi d^2 / 4 * length, heat capacity m c, convective
-    conductance h * strands * pi d * length; nominal resistance of the whole wire (legs in
+    conductance :data:`GUARD_CONVECTION_SHARE` * h * strands * pi d * length (the estimate runs
+    hotter than the wire); nominal resistance of the whole wire (legs in
     series) resistivity * strands * length / (pi d^2 / 4). The constants come from the
     description's ``material`` block (as the physics reads it), overridden by the ``driver``
     block. Tendril zones (no diameter) get NaN:
@@ -406,6 +413,7 @@ def wire_thermal_models(description: Any, defaults: Mapping[str, Any] | None = N
         wire_length = w.strands * w.length
         out.append(WireThermal(
             heat_capacity=float(d['density']) * area * wire_length * float(d['specific_heat']),
-            conductance=float(d['convection_coefficient']) * math.pi * w.diameter * wire_length,
+            conductance=GUARD_CONVECTION_SHARE * float(d['convection_coefficient'])
+            * math.pi * w.diameter * wire_length,
             nominal_resistance=NITI_RESISTIVITY * wire_length / area))
     return tuple(out)

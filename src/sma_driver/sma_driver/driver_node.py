@@ -54,6 +54,7 @@ from std_srvs.srv import SetBool, Trigger
 from . import diagnostics
 from .backends import BACKEND_PARAMS, create_backend
 from .backends.base import Health, reset_faults
+from .command_message import command_values
 from .config import (AMBIENT_TEMPERATURE_RANGE, BACKEND_NAMES, COMMAND_TIMEOUT_CEILING, EXECUTORS,
                      ON_TIME_RECOVERY_RANGE, PUBLISH_RATE_RANGE, RECONNECT_DELAY_RANGE,
                      RECONNECT_MAX_DELAY_RANGE, DriverConfig, absolute_limits, check_max_current,
@@ -158,7 +159,7 @@ class DriverNode(LifecycleNode):
         # callback each (about 75 µs) that competes with the tick
         command_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         self._command_sub = self.create_subscription(
-            Float64MultiArray, 'current_command', self._on_command, command_qos)
+            Float64MultiArray, 'current_command', self._on_command, command_qos, raw=True)
         self._subscriptions.remove(self._command_sub)     # polled by _take_command, not spun
         self.create_service(Trigger, '~/estop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
@@ -237,7 +238,7 @@ class DriverNode(LifecycleNode):
                 'its start value', _D)).value
         cfg['ambient_temperature'] = p(
             'ambient_temperature', float(df['ambient_temperature']), _descriptor(
-                    'ambient temperature of the thermal estimate [K]; the estimate assumes the '
+                'ambient temperature of the thermal estimate [K]; the estimate assumes the '
                 'hotter of this and 293.15 K', _D, read_only=True,
                 float_range=AMBIENT_TEMPERATURE_RANGE)).value
         cfg['max_on_time'] = p('max_on_time', float(df['max_on_time']), _descriptor(
@@ -687,24 +688,25 @@ class DriverNode(LifecycleNode):
 
     # commands and services ----------------------------------------------------------------
     def _take_command(self) -> None:
-        """Take the newest ``current_command`` waiting in the middleware (if any)."""
-        try:
-            taken = self._command_sub.handle.take_message(Float64MultiArray, False)
-        except Exception as exc:   # noqa: BLE001 - a message the middleware cannot convert
-            self.supervisor.rejected_count += 1
-            self.supervisor.last_reject_reason = f'current_command not taken: {exc}'[:200]
-            return
+        """Take the newest ``current_command`` waiting in the middleware (if any), serialized."""
+        taken = self._command_sub.handle.take_message(Float64MultiArray, True)
         if taken is not None:
             self._on_command(taken[0])
 
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        """Validate and store a command (cheap); this tick applies it to the hardware.
+    def _on_command(self, raw: bytes) -> None:
+        """Validate and store a serialized command (cheap); this tick applies it.
 
-        A command waits at most one tick period (1 / ``publish_rate``) in the middleware.
+        A command waits at most one tick period (1 / ``publish_rate``) in the middleware. Its
+        length is checked on the bytes before any value is read
+        (:func:`~sma_driver.command_message.command_values`).
         """
         now = self._now()
         try:
-            self.supervisor.command(msg.data, now)
+            try:
+                values = command_values(raw)
+            except ValueError as exc:
+                self.supervisor.reject(f'current_command not readable: {exc}')
+            self.supervisor.command(values, now)
         except CommandRejected as exc:
             if now - self._last_reject_log >= REJECT_LOG_PERIOD:
                 self._last_reject_log = now

@@ -448,12 +448,16 @@ class SafetySupervisor:
             arr = validate_command(values, self.n)
             check_relay_topology(arr, self.max_channels_on, self.names)
         except CommandRejected as exc:
-            self.rejected_count += 1
-            self.last_reject_reason = str(exc)
-            raise
+            self.reject(str(exc))
         self._command = clamp(arr, self.limits)
         self.watchdog.feed(now)
         return self._command.copy()
+
+    def reject(self, reason: str) -> None:
+        """Count a refused command and raise :class:`CommandRejected` with ``reason``."""
+        self.rejected_count += 1
+        self.last_reject_reason = reason
+        raise CommandRejected(reason)
 
     def clear_command(self) -> None:
         """Forget the command in force and idle the watchdog (on activate/deactivate)."""

@@ -14,8 +14,8 @@ from sma_driver.config import (COMMAND_TIMEOUT_CEILING, DriverConfig, WireTherma
                                wire_thermal_models)
 from sma_driver.errors import CommandRejected, DriverConfigError
 from sma_driver.safety import (AMBIENT_FLOOR, ON_MARGIN, RESET_MARGIN, EStopLatch,
-                               SafetySupervisor, ThermalGuard, Watchdog, check_relay_topology, clamp,
-                               validate_command)
+                               SafetySupervisor, ThermalGuard, Watchdog, check_relay_topology,
+                               clamp, validate_command)
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import load_robot, parse_robot_description
 
@@ -236,15 +236,16 @@ def test_estop_latch_keeps_first_reason():
 # thermal guard -----------------------------------------------------------------------------
 def test_thermal_constants_from_geometry(goergen):
     (m, *_), d = wire_thermal_models(goergen), 150e-6
-    # independent: m c = rho * pi d^2/4 * L * c ; G = h pi d L
+    # independent: m c = rho * pi d^2/4 * L * c ; G = 0.8 h pi d L (the guard's share of h)
     np.testing.assert_allclose(m.heat_capacity, 6450 * math.pi * d * d / 4 * 0.1 * 837,
                                rtol=1e-12)
     h = material_thermal_constants(goergen)['convection_coefficient']
-    np.testing.assert_allclose(m.conductance, h * math.pi * d * 0.1, rtol=1e-12)
+    np.testing.assert_allclose(m.conductance, 0.8 * h * math.pi * d * 0.1, rtol=1e-12)
     fish = wire_thermal_models(load_robot('fish_3segment'))[0]
     # V-shaped wire: two legs of 87 mm = 174 mm of wire
     h_fish = material_thermal_constants(load_robot('fish_3segment'))['convection_coefficient']
-    np.testing.assert_allclose(fish.conductance, h_fish * math.pi * d * 0.174, rtol=1e-12)
+    np.testing.assert_allclose(fish.conductance, 0.8 * h_fish * math.pi * d * 0.174,
+                               rtol=1e-12)
     tendril = wire_thermal_models(load_robot('atbr_tendril'))[0]
     assert math.isnan(tendril.heat_capacity)
 
@@ -300,6 +301,30 @@ def test_overheat_trips_wire_latched_and_reset_only_after_cooling(goergen):
     assert ok and not sup.guard.tripped[0]
     sup.command([0.6, 0.0, 0.0], t + t_cool)
     np.testing.assert_allclose(sup.output(t + t_cool, True)[0], 0.6)
+
+
+def test_estimate_runs_hotter_than_the_simulated_wire(goergen):
+    """0.6 A on w1 of the simulated robot for 8 s (its steady state, ~499 K, is above the
+    473.15 K limit): the guard's estimate (from the measured samples at 200 Hz) is above the
+    true wire temperature wherever that is within 100 K of the limit, so it crosses the limit
+    first (with the physics' own constants it ran 2-3 K below)."""
+    from sma_sim_hw.robot_sim import RobotSim
+    sim = RobotSim(goergen, seed=0)
+    guard = ThermalGuard(wire_thermal_models(goergen, driver_defaults(goergen)), 293.15, 1e6)
+    current = np.array([0.6, 0.02, 0.02])
+    crossed = {}
+    for k in range(8000):
+        sim.step(current, 1e-3)
+        if k % 5 == 4:
+            m = sim.measure()
+            guard.update(m.current, m.resistance, 5e-3)
+            true = sim.truth().temperature[0]
+            if true > 473.15 - 100.0:
+                assert guard.temperature[0] > true, k
+            for name, value in (('estimate', guard.temperature[0]), ('truth', true)):
+                if value > 473.15:
+                    crossed.setdefault(name, k)
+    assert crossed['estimate'] < crossed['truth'] - 300      # by more than 0.3 s
 
 
 def test_reset_temperature_never_below_ambient():
