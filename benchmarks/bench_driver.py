@@ -105,9 +105,10 @@ def _inprocess_node(physics_mode: str) -> tuple[Any, Any]:
 
 
 def tick_cost(physics_mode: str, n: int) -> str:
+    from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray
     ctx, node = _inprocess_node(physics_mode)
-    command = Float64MultiArray(data=[0.2, 0.0, 0.0])
+    command = serialize_message(Float64MultiArray(data=[0.2, 0.0, 0.0]))
     node._on_command(command)
     wall, cpu = np.empty(n), np.empty(n)
     for _ in range(100):
@@ -135,6 +136,7 @@ def tick_cost(physics_mode: str, n: int) -> str:
 
 
 def command_cost(n: int) -> str:
+    from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray
     ctx, node = _inprocess_node('lazy')
     backend = node.backend
@@ -146,12 +148,12 @@ def command_cost(n: int) -> str:
         returned.append(time.perf_counter_ns())
 
     backend.set_currents = recorded
-    msgs = [Float64MultiArray(data=[level, 0.0, 0.0]) for level in LEVELS]
+    msgs = [serialize_message(Float64MultiArray(data=[level, 0.0, 0.0])) for level in LEVELS]
     out = np.empty(n)
     for k in range(n):
         returned.clear()
         t = time.perf_counter_ns()
-        node._on_command(msgs[k % 2])    # validates and stores; the next tick applies it
+        node._on_command(msgs[k % 2])    # validates and stores; this tick applies it
         node._tick()
         out[k] = returned[-1] - t
         time.sleep(2e-4)
