@@ -30,6 +30,7 @@ AMBIENT_TEMPERATURE_RANGE = (233.15, 333.15)
 RECONNECT_DELAY_RANGE = (0.01, 60.0)        # s, first reconnect delay after a fault
 RECONNECT_MAX_DELAY_RANGE = (0.01, 600.0)   # s, cap of the reconnect backoff
 ON_TIME_RECOVERY_RANGE = (1.0, 3600.0)      # s
+SIM_LINK_DELAY_RANGE = (0.0, 1.0)           # s, sim backend: command/measurement latency, jitter
 # s, hard ceiling of ``command_timeout`` (at start and at runtime): a controller that dies with
 # a current in force leaves it on for at most this long (the serial board's own watchdog is
 # 0.2 s; a wire at its limit current reaches about 330 K in about 1 s)

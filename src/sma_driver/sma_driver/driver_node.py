@@ -57,8 +57,9 @@ from .backends.base import Health, reset_faults
 from .command_message import command_values
 from .config import (AMBIENT_TEMPERATURE_RANGE, BACKEND_NAMES, COMMAND_TIMEOUT_CEILING, EXECUTORS,
                      ON_TIME_RECOVERY_RANGE, PUBLISH_RATE_RANGE, RECONNECT_DELAY_RANGE,
-                     RECONNECT_MAX_DELAY_RANGE, DriverConfig, absolute_limits, check_max_current,
-                     check_runtime_guard, driver_defaults, validate_config, wire_thermal_models)
+                     RECONNECT_MAX_DELAY_RANGE, SIM_LINK_DELAY_RANGE, DriverConfig,
+                     absolute_limits, check_max_current, check_runtime_guard, driver_defaults,
+                     validate_config, wire_thermal_models)
 from .errors import BackendError, CommandRejected, DriverConfigError
 from .safety import SafetySupervisor, ThermalGuard
 from sma_kinematics.parameters import descriptor as _descriptor
@@ -267,6 +268,18 @@ class DriverNode(LifecycleNode):
             'physics_mode': p('physics_mode', 'lazy', _descriptor(
                 'sim: lazy (physics advanced to now on each sample, no thread) | thread',
                 _S, read_only=True)).value,
+            'command_latency': p('command_latency', 0.0, _descriptor(
+                'sim: delay [s] of each command on its way to the wires', _D, read_only=True,
+                float_range=SIM_LINK_DELAY_RANGE)).value,
+            'measurement_latency': p('measurement_latency', 0.0, _descriptor(
+                'sim: age [s] of the wires\' state a sample shows', _D, read_only=True,
+                float_range=SIM_LINK_DELAY_RANGE)).value,
+            'jitter': p('jitter', 0.0, _descriptor(
+                'sim: each delay is longer by a uniform draw from [0, jitter] [s]; order kept',
+                _D, read_only=True, float_range=SIM_LINK_DELAY_RANGE)).value,
+            'sample_loss': p('sample_loss', 0.0, _descriptor(
+                'sim: probability that a sample is lost on the link (nothing published)', _D,
+                read_only=True, float_range=(0.0, 0.99))).value,
             'port': p('port', '/dev/ttyACM0', _descriptor(
                 'serial: device of the current-source board', _S, read_only=True)).value,
             'baudrate': p('baudrate', 115200, _descriptor(
@@ -532,6 +545,10 @@ class DriverNode(LifecycleNode):
             sample = backend.sample()
         except BackendError as exc:
             self._on_fault(exc, now)
+            return
+        if sample.lost:
+            # nothing arrived: nothing to publish; the next sample's step covers the gap
+            self._apply(now)
             return
         dt = 0.0 if self._last_tick is None else min(max(now - self._last_tick, 0.0), 0.1)
         self._last_tick = now

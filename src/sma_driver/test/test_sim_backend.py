@@ -202,3 +202,80 @@ def test_lazy_close_freezes_physics_and_open_resumes_from_its_state(lazy):
     clock.t += 0.003
     assert b.sample().hardware_time == pytest.approx(0.053, abs=1e-12)
     assert b.dropped_time == 0.0
+
+
+# the link: delay, jitter, loss --------------------------------------------------------------
+def _linked(clock: FakeClock, **link: float) -> SimBackend:
+    b = SimBackend(load_robot('goergen_3wire'), physics_rate=1000.0, seed=0, clock=clock,
+                   **link)
+    b.open()
+    return b
+
+
+def test_command_latency_delays_the_current_at_the_wires():
+    clock = FakeClock()
+    b = _linked(clock, command_latency=0.02)
+    try:
+        clock.t += 0.1
+        b.sample()
+        b.set_currents(np.array([0.3, 0.0, 0.0]))       # sent at 0.100 s: arrives at 0.120 s
+        for dt, expected in ((0.0195, 0.0), (0.0025, 0.3)):
+            clock.t += dt
+            assert b.truth().current[0] == pytest.approx(expected, abs=1e-12), dt
+    finally:
+        b.close()
+
+
+def test_measurement_latency_shows_the_wires_as_they_were():
+    clock = FakeClock()
+    b = _linked(clock, measurement_latency=0.03)
+    try:
+        clock.t += 0.1
+        b.set_currents(np.array([0.3, 0.0, 0.0]))
+        clock.t += 0.02
+        assert b.truth().current[0] == pytest.approx(0.3)
+        assert b.sample().current[0] == pytest.approx(0.0, abs=0.005)   # the past: no current
+        clock.t += 0.015
+        assert b.sample().current[0] == pytest.approx(0.3, abs=0.005)
+    finally:
+        b.close()
+
+
+def test_sample_loss_marks_lost_samples_and_repeats_the_last():
+    clock = FakeClock()
+    b = _linked(clock, sample_loss=0.25)
+    try:
+        lost, last = 0, None
+        for _ in range(2000):
+            clock.t += 0.005
+            s = b.sample()
+            if s.lost:
+                lost += 1
+                assert last is not None and s.current is last.current
+            else:
+                last = s
+        assert 0.22 < lost / 2000 < 0.28 and b.link.lost == lost
+    finally:
+        b.close()
+
+
+def test_thread_physics_applies_a_delayed_command_late():
+    b = SimBackend(load_robot('goergen_3wire'), physics_rate=1000.0, seed=0,
+                   physics_mode='thread', command_latency=0.05)
+    b.open()
+    try:
+        t0 = time.monotonic()
+        b.set_currents(np.array([0.3, 0.0, 0.0]))
+        assert b.applied_currents()[0] == 0.0
+        while b.applied_currents()[0] == 0.0 and time.monotonic() - t0 < 2.0:
+            time.sleep(0.001)
+        assert 0.05 <= time.monotonic() - t0 < 0.5
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize('link', [{'command_latency': -1.0}, {'jitter': 5.0},
+                                  {'sample_loss': 1.0}])
+def test_bad_link_settings_are_config_errors(link):
+    with pytest.raises(DriverConfigError, match='sim backend link'):
+        SimBackend(load_robot('goergen_3wire'), **link)

@@ -28,7 +28,8 @@ BACKENDS: dict[str, str] = {
 
 # The constructor keyword arguments each backend takes from the node's parameters.
 BACKEND_PARAMS: dict[str, tuple[str, ...]] = {
-    'sim': ('physics_rate', 'seed', 'physics_mode'),
+    'sim': ('physics_rate', 'seed', 'physics_mode', 'command_latency', 'measurement_latency',
+            'jitter', 'sample_loss'),
     'serial': ('port', 'baudrate'),
     'i2c': ('bus', 'monitor'),
 }

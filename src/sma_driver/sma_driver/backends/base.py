@@ -39,12 +39,16 @@ class Sample:
         Measured voltage across the wire [V].
     hardware_time : float
         The hardware's own clock at the sample [s], or NaN if it has none.
+    lost : bool
+        True when the reading did not arrive (lost on the link): the arrays repeat the last
+        reading, and the driver publishes nothing for it.
     """
 
     resistance: NDArray[np.float64]
     current: NDArray[np.float64]
     voltage: NDArray[np.float64]
     hardware_time: float = float('nan')
+    lost: bool = False
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,14 @@ monotonic clock, and never runs ahead of real time. Two ways to drive it (``phys
     raced through and counted in :attr:`SimBackend.dropped_time`. The ADCs are sampled after
     every step, so :meth:`SimBackend.sample` never waits for the physics.
 
+The link between the driver and the simulated board can delay and lose what it carries, as a
+USB serial link or an I2C bus does (:class:`sma_sim_hw.link.LinkModel`, seeded):
+``command_latency`` [s] delays each command before it reaches the physics,
+``measurement_latency`` [s] makes each sample show the wires as they were that long ago,
+``jitter`` [s] lengthens each delay by a uniform draw from [0, jitter] (order kept), and
+``sample_loss`` [0..1] loses samples (:attr:`Sample.lost`: the driver publishes nothing for
+them). All zero by default: an ideal link, and no cost.
+
 Besides the :class:`~sma_driver.backends.base.Backend` methods it exposes the ground truth
 (:meth:`SimBackend.truth`) for the driver's ``sim/*`` topics, and two fault injections for tests
 of the driver's fault handling: :attr:`SimBackend.link_down` (every call raises
@@ -37,6 +45,7 @@ from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
+from sma_sim_hw.link import LinkConfig, LinkModel
 from sma_sim_hw.robot_sim import RobotSim
 
 from ..errors import BackendError, DriverConfigError
@@ -62,16 +71,22 @@ class SimBackend:
         How the physics is advanced (see the module docstring); default ``'lazy'``.
     clock : callable, optional
         Monotonic clock [s] pacing the physics (default :func:`time.monotonic`).
+    command_latency, measurement_latency, jitter : float
+        Delays of the link [s] (see the module docstring); default 0.
+    sample_loss : float
+        Probability [0, 1) that a sample is lost; default 0.
 
     Raises
     ------
     DriverConfigError
-        For a physics rate outside [100, 100000] Hz or an unknown ``physics_mode``.
+        For a physics rate outside [100, 100000] Hz, an unknown ``physics_mode`` or a link
+        setting out of its range.
     """
 
     def __init__(self, description: Any, physics_rate: float = 1000.0, seed: int = 0,
                  physics_mode: str = 'lazy', clock: Callable[[], float] | None = None,
-                 **_ignored: Any):
+                 command_latency: float = 0.0, measurement_latency: float = 0.0,
+                 jitter: float = 0.0, sample_loss: float = 0.0, **_ignored: Any):
         rate = float(physics_rate)
         if not (math.isfinite(rate) and 100.0 <= rate <= 100000.0):
             raise DriverConfigError(
@@ -79,6 +94,15 @@ class SimBackend:
         if physics_mode not in PHYSICS_MODES:
             raise DriverConfigError(
                 f'physics_mode must be one of {PHYSICS_MODES}, got {physics_mode!r}')
+        try:
+            link = LinkConfig(float(command_latency), float(measurement_latency), float(jitter),
+                              float(sample_loss))
+        except (TypeError, ValueError) as exc:
+            raise DriverConfigError(f'sim backend link: {exc}') from None
+        self.link = LinkModel(link, seed=int(seed) + 1)
+        self._link_ideal = link.ideal
+        self._link_past = link.delays_measurements
+        self._commands: deque[tuple[float, NDArray[np.float64]]] = deque()   # thread mode
         self.description = description
         self.wire_ids = tuple(description.wire_ids)
         self.channel_count = len(self.wire_ids)
@@ -102,6 +126,7 @@ class SimBackend:
         self._done = 0
         self._pending: deque[tuple[int, NDArray[np.float64]]] = deque()
         self._applying = np.zeros(self.channel_count)     # currents of the next lazy step
+        self._delivered: Sample | None = None             # the last sample over the link
         self._lazy_max_steps = max(1, int(LAZY_MAX_CATCH_UP * rate))
 
     # Backend --------------------------------------------------------------------------------
@@ -112,6 +137,7 @@ class SimBackend:
             self._currents = np.zeros(self.channel_count)
             self._applying = self._currents
             self._pending.clear()
+            self._commands.clear()
             if self.physics_mode == 'lazy':
                 if not self._open:
                     self._t0, self._done = self._clock(), 0
@@ -131,10 +157,16 @@ class SimBackend:
         if arr.size != self.channel_count:
             raise BackendError(
                 f'sim backend: {arr.size} currents for {self.channel_count} channels')
+        now = self._clock()
+        arrives = now if self._link_ideal else self.link.command_time(now)
         if self.physics_mode == 'lazy':
-            first = int(math.ceil((self._clock() - self._t0) / self.dt - 1e-9))
+            first = int(math.ceil((arrives - self._t0) / self.dt - 1e-9))
             with self._lock:
                 self._pending.append((max(first, self._done), arr))
+        elif arrives > now:
+            with self._lock:
+                self._commands.append((arrives, arr))
+            return
         self._currents = arr        # one reference assignment: atomic for the physics thread
 
     def sample(self) -> Sample:
@@ -151,12 +183,28 @@ class SimBackend:
                 latest = self._latest
                 if latest is None:
                     latest = self._latest = self._measure()
+        else:
+            latest = self._latest
+            if latest is None:
+                with self._lock:
+                    latest = self._measure()
+        if self._link_ideal:
             return latest
-        latest = self._latest
-        if latest is None:
+        return self._through_link(latest)
+
+    def _through_link(self, latest: Sample) -> Sample:
+        """What the driver receives of the board's readings over the link."""
+        if self._link_past:
             with self._lock:
-                latest = self._measure()
-        return latest
+                seen = self.link.sample(self._clock())
+        else:
+            seen = None if self.link.lose() else latest
+        if seen is None:
+            last = self._delivered if self._delivered is not None else latest
+            return Sample(last.resistance, last.current, last.voltage, last.hardware_time,
+                          lost=True)
+        self._delivered = seen
+        return seen
 
     def health(self) -> Health:
         """ERROR while the link is down; an open-circuit wire is an ERROR channel."""
@@ -180,6 +228,7 @@ class SimBackend:
                 self._advance()
             self._open = False
             self._pending.clear()
+            self._commands.clear()
             self._currents = np.zeros(self.channel_count)
         thread, self._thread = self._thread, None
         if thread is not None:
@@ -245,10 +294,13 @@ class SimBackend:
                 pending[k] = (max(first - drop, self._done), arr)
         pending, sim, dt = self._pending, self.sim, self.dt
         current = self._applying
+        past = self._link_past
         for k in range(self._done, due):
             while pending and pending[0][0] <= k:
                 current = pending.popleft()[1]
             sim.step(current, dt)
+            if past:
+                self.link.record(self._t0 + (k + 1) * dt, self._measure())
         self._applying = current
         self.steps += due - self._done
         self._done = due
@@ -265,7 +317,12 @@ class SimBackend:
             stepped = False
             while next_t <= now:
                 with self._lock:
+                    commands = self._commands
+                    while commands and commands[0][0] <= next_t:
+                        self._currents = commands.popleft()[1]
                     self.sim.step(self._currents, dt)
+                    if self._link_past:
+                        self.link.record(next_t + dt, self._measure())
                 self.steps += 1
                 next_t += dt
                 stepped = True
