@@ -13,6 +13,38 @@ measurement (no derivative kick on setpoint changes), a feed-forward term, bumpl
 transfer, and reset. With the filter off, the derivative on the error, no limits and a fixed
 period it reproduces the a, b, c recursion exactly (see :func:`abc_recursion`, tested).
 
+One update with sample period T_k [s], error e_k and feed-forward f_k::
+
+    P_k = Kp·(β·r_k − y_k)                      (β = setpoint_weight; e_k = r_k − y_k)
+    D_k = Kp·Td·(s_k − s_{k−1})/T_k             (s: low-passed −y, or e)
+    I_k = I_{k−1} + Kp·T_k/Ti·e_k               (backward Euler: b·e_k at T_k = T)
+    v_k = P_k + I_k + D_k + f_k,   u_k = sat(v_k) = min(max(v_k, u_min), u_max)
+
+Anti-windup acts on I_k before it is kept (then the integral clamp applies):
+
+- ``back_calculation``: I_k ← I_k + T_k/(Tt + T_k)·(u_k − v_k), the backward-Euler (implicit)
+  step of dI/dt = Kp·e/Ti + (u − v)/Tt, whose correction uses the corrected v. The corrected
+  v lies between the limit and the uncorrected v for every T_k, so a late sample can never
+  push the output off the limit; the explicit gain T_k/Tt did so once T_k > Tt (kp 1, Ti 1,
+  limits 0..1, a 3 s sample after a saturated run: output 0). For T_k ≪ Tt the two agree
+  to O((T_k/Tt)²).
+- ``conditional``: an increment that would carry v beyond a limit is cut where v reaches the
+  limit, and once v is at or beyond it the integral does not move further that way (it
+  follows an error of the other sign at once). Rejecting the whole increment, as before,
+  parked the output one increment below the limit for good.
+
+Bad input never enters the state: dt that is not a finite number > 0 (0, negative, NaN,
+±inf), a non-finite setpoint, measurement or feed-forward, or an update whose arithmetic
+overflows returns the previous output with ``held=True`` and leaves the integral, the
+derivative history and the bumpless bookkeeping as they were; the next good sample
+continues from there with its own dt. A long but finite gap is integrated in full (the
+caller bounds it: ``ControlLoop`` counts at most ``stale_timeout``).
+
+Gain changes (:meth:`Pid.set_config`) are bumpless through the integral, which takes up the
+change of the proportional term at the last sample. A controller without integral action
+(Ti = inf, or Kp = 0) has no integral to do that with: its integral is zero, so a new Kp acts
+at once and never leaves a bias, and switching the integral action off drops the integral.
+
 The paper's printed value b = 1.05 is a typo (it is Ti); its own formula gives
 b = 97.22·0.1/1.05 = 9.259. a = 97.22 and c = 97.22·0.2625/0.1 = 255.2 agree with the formulas.
 """
@@ -152,8 +184,9 @@ class Pid:
         """Forget the history.
 
         With ``output`` given, the next update continues bumpless from it (the integral takes
-        up the difference); without, the integral restarts at zero. Either way the first
-        update has no derivative kick (its derivative history is the first sample).
+        up the difference; not possible without integral action); without, the integral
+        restarts at zero. Either way the first update has no derivative kick (its derivative
+        history is the first sample).
         """
         self._integral = 0.0
         self._filtered = math.nan       # filtered derivative signal (NaN: no history yet)
@@ -162,16 +195,29 @@ class Pid:
                                           self.config.output_max))
         self._initial_output = None if output is None else self._last_output
         self._started = False
+        self._last_setpoint = math.nan
+        self._last_measurement = math.nan
+        self._last_p = math.nan
 
     def set_config(self, config: PidConfig) -> None:
-        """New gains/limits without a bump: the integral absorbs the proportional change."""
-        old = self.config
+        """New gains/limits without a bump: the integral absorbs the proportional change.
+
+        The proportional term of the last sample is recomputed with ``config`` (its Kp,
+        setpoint weight and acting direction) and the integral takes up the difference, so
+        the next output continues from the last one. Without integral action in ``config``
+        (Ti = inf or Kp = 0) the integral is set to zero instead: nothing could ever remove
+        an absorbed difference, it would stay a bias for good.
+        """
         self.config = config
-        if self._started and math.isfinite(self._last_p) and old.kp != 0.0:
-            new_p = self._last_p * config.kp / old.kp
-            self._integral += self._last_p - new_p
-            self._integral = float(np.clip(self._integral, config.integral_min,
-                                           config.integral_max))
+        if not _integrates(config):
+            self._integral = 0.0
+            return
+        if self._started and math.isfinite(self._last_p):
+            new_p = _proportional(config, self._last_setpoint, self._last_measurement)
+            integral = self._integral + self._last_p - new_p
+            if math.isfinite(integral):
+                self._integral = min(max(integral, config.integral_min), config.integral_max)
+            self._last_p = new_p
 
     def set_output(self, output: float) -> None:
         """Bumpless transfer: make the next output continue from ``output``."""
@@ -195,65 +241,92 @@ class Pid:
         Parameters
         ----------
         setpoint, measurement : float
-            Reference and measured value (process units); a NaN measurement or setpoint holds.
+            Reference and measured value (process units); a non-finite one (a missing
+            sample) holds.
         dt : float
-            Time since the previous update [s]; dt <= 0 (or NaN) holds the previous output.
+            Time since the previous update [s]; anything but a finite number > 0 (0,
+            negative, NaN, inf) holds.
         feedforward : float
-            Added to the output before the limits [output unit].
+            Added to the output before the limits [output unit]; a non-finite one holds.
 
         Returns
         -------
         PidOutput
+            ``held`` True when the update was refused: the previous output is repeated and
+            the state is unchanged (``p`` and ``d`` NaN).
         """
         cfg = self.config
-        if not (dt > 0.0) or not math.isfinite(measurement) or not math.isfinite(setpoint):
-            return PidOutput(self._last_output, math.nan, self._integral, math.nan,
-                             feedforward, False, True)
+        if not (0.0 < dt < math.inf and math.isfinite(measurement)
+                and math.isfinite(setpoint) and math.isfinite(feedforward)):
+            return self._held(feedforward)
         sign = -1.0 if cfg.reverse_acting else 1.0
         error = sign * (setpoint - measurement)
-        p = cfg.kp * sign * (cfg.setpoint_weight * setpoint - measurement)
+        p = cfg.kp * sign * (cfg.setpoint_weight * setpoint - measurement)   # _proportional
         signal = -sign * measurement if cfg.derivative_on_measurement else error
-        if cfg.td > 0.0 and math.isfinite(cfg.derivative_filter):
-            tf = cfg.td / cfg.derivative_filter
-            alpha = dt / (tf + dt)
-        else:
-            alpha = 1.0
+        integrates = cfg.kp != 0.0 and cfg.ti != math.inf                    # _integrates
+        integral = self._integral if integrates else 0.0
         if not self._started:
-            prev = signal
-            if self._initial_output is not None and not math.isinf(cfg.ti):
+            prev = filtered = signal
+            if self._initial_output is not None and integrates:
                 # bumpless transfer: the integral takes up the output we continue from
-                self._integral = float(np.clip(self._initial_output - p - feedforward,
-                                               cfg.integral_min, cfg.integral_max))
-            self._started = True
-            filtered = signal
+                integral = min(max(self._initial_output - p - feedforward, cfg.integral_min),
+                               cfg.integral_max)
         else:
             prev = self._filtered
-            filtered = prev + alpha * (signal - prev)
+            if cfg.td > 0.0 and math.isfinite(cfg.derivative_filter):
+                tf = cfg.td / cfg.derivative_filter
+                filtered = prev + dt / (tf + dt) * (signal - prev)
+            else:
+                filtered = signal
         d = cfg.kp * cfg.td * (filtered - prev) / dt if cfg.td > 0.0 else 0.0
-        self._filtered = filtered
-
-        integral = self._integral
-        if not math.isinf(cfg.ti):
+        lo, hi = cfg.output_min, cfg.output_max
+        rest = p + d + feedforward
+        if integrates:
             increment = cfg.kp * dt / cfg.ti * error
             if abs(error) < cfg.integral_deadband:
                 increment = 0.0
             candidate = integral + increment
-            unsat = p + candidate + d + feedforward
-            sat = min(max(unsat, cfg.output_min), cfg.output_max)
             if cfg.anti_windup is AntiWindup.CONDITIONAL:
-                if unsat != sat and increment * (unsat - sat) > 0.0:
-                    candidate = integral      # would wind further into the limit: hold
+                # integrate up to the limit, never beyond it
+                if increment > 0.0 and rest + candidate > hi:
+                    candidate = max(integral, hi - rest)
+                elif increment < 0.0 and rest + candidate < lo:
+                    candidate = min(integral, lo - rest)
             elif cfg.anti_windup is AntiWindup.BACK_CALCULATION:
-                candidate += dt / cfg.effective_tracking_time * (sat - unsat)
+                unsat = rest + candidate
+                sat = min(max(unsat, lo), hi)
+                if sat != unsat:
+                    tt = cfg.effective_tracking_time
+                    candidate += dt / (tt + dt) * (sat - unsat)
             integral = min(max(candidate, cfg.integral_min), cfg.integral_max)
+        unsat = rest + integral
+        if not (math.isfinite(unsat) and math.isfinite(integral) and math.isfinite(filtered)):
+            return self._held(feedforward)      # overflow: keep the last good state
+        out = float(min(max(unsat, lo), hi))
         self._integral = integral
-        unsat = p + integral + d + feedforward
-        out = min(max(unsat, cfg.output_min), cfg.output_max)
+        self._filtered = filtered
+        self._started = True
         self._last_output = out
         self._last_p = p
+        self._last_setpoint = setpoint
+        self._last_measurement = measurement
         return PidOutput(out, p, integral, d, feedforward, out != unsat, False)
 
-    _last_p = math.nan
+    def _held(self, feedforward: float) -> PidOutput:
+        """The refused update: last output, state untouched."""
+        return PidOutput(self._last_output, math.nan, self._integral, math.nan, feedforward,
+                         False, True)
+
+
+def _integrates(config: PidConfig) -> bool:
+    """Whether ``config`` has integral action (finite Ti and non-zero Kp)."""
+    return config.kp != 0.0 and not math.isinf(config.ti)
+
+
+def _proportional(config: PidConfig, setpoint: float, measurement: float) -> float:
+    """P = Kp·(β·r − y), sign-reversed for a reverse-acting process [output unit]."""
+    sign = -1.0 if config.reverse_acting else 1.0
+    return config.kp * sign * (config.setpoint_weight * setpoint - measurement)
 
 
 class VelocityPid:
