@@ -16,11 +16,22 @@ stamp), ``~/state`` (JointState for plotting, layout in :data:`STATE_FIELDS`) an
 ``/diagnostics``. Subscribes ``setpoint/sections`` (``<section>/kappa`` [1/m],
 ``<section>/phi`` [rad]) and ``setpoint/wires`` (target resistance [Ω] per wire id).
 
-Stale input: when no ``wire_states`` sample has arrived for ``stale_timeout`` the node
+Stale input: when no valid ``wire_states`` sample has arrived for ``stale_timeout`` the node
 publishes one all-zero ``current_command`` (an explicit safe state at once, rather than the
 last command held until the driver's watchdog expires), then publishes nothing until fresh
 samples arrive, so the driver's command watchdog owns the safe state; diagnostics report
-ERROR. Setpoints are kept and control resumes bumplessly on the next sample.
+ERROR. Setpoints are kept and control resumes bumplessly on the next sample. The watch, the
+diagnostics timer and every arrival time run on the steady (monotonic) clock whatever
+``use_sim_time`` says (ROS time only stamps messages), and a run-time change of
+``use_sim_time`` is refused with a reason.
+
+Implausible samples: a sample with a physically impossible value
+(:func:`sma_control.measurement.check_sample`: a resistance or current outside the wire's band
+from the robot description, inf, a finite resistance with a NaN current; a NaN resistance alone
+is a wire without current, as the topic contract says) is dropped whole before anything of it
+enters a state, counted and reported WARN (``dropped_samples``, ``last_dropped_sample``); the
+next valid sample continues as after a lost one. A non-finite current about to be published is
+replaced by 0 A for that wire, counted (``nonfinite_outputs``) and reported ERROR.
 
 Setpoints are validated in their callback (a bad one is rejected, counted and reported at
 once) and stored, the newest per section; they take effect on the next control step. A flood
@@ -45,7 +56,11 @@ No callback exception ends the spin: it is caught, counted, logged (throttled) a
 in the control step the node commands zero for that sample.
 
 Services: ``~/autotune`` (std_srvs/Trigger: open-loop step on ``autotune_wire``, FOPDT fit,
-tuning rule, the gains set as parameters and quoted in the response), ``~/clear``
+tuning rule, the gains set as parameters and quoted in the response; one run at a time, a
+concurrent call refused with the reason; the run holds ``kp``, ``ti``, ``td`` and the
+``autotune_*`` parameters, whose changes are refused until it ends; a fit outside the physical
+bounds of the wire, :func:`sma_control.identification.check_fopdt`, is refused and the gains
+stay), ``~/clear``
 (std_srvs/Trigger: drop every setpoint). The ``preset`` parameter runs an ATBR Table I trial
 (``a``-``f``) on feed-forward robots.
 """
@@ -56,15 +71,17 @@ import array
 import math
 import sys
 import threading
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -80,8 +97,9 @@ from std_srvs.srv import Trigger
 
 from .errors import ControlConfigError, ControlError, SetpointError
 from .feedforward import TABLE_I_TRIALS, preset_times
-from .identification import RULES, StepData, fit_fopdt, tune
+from .identification import RULES, StepData, check_fopdt, fit_fopdt, tune
 from .loop import ControlLoop, LoopConfig, calibration_path
+from .measurement import SampleFault, check_sample, describe_faults, nominal_resistance
 from .pid import PidConfig
 from .preheat import PreheatConfig
 from .self_sensing import SelfSensing
@@ -93,6 +111,13 @@ EXIT_BAD_CONFIG = 2
 DIAGNOSTICS_PERIOD = 1.0        # s between periodic /diagnostics
 LOG_THROTTLE = 1.0              # s between repeated log lines of one kind
 REJECT_WARN_TIME = 2.0          # s a rejected setpoint keeps the node status at WARN
+DROP_WARN_TIME = 2.0            # s a dropped (implausible) sample keeps the node status at WARN
+OUTPUT_ERROR_TIME = 2.0         # s a replaced non-finite output keeps the node status at ERROR
+AUTOTUNE_THREADS = 4            # threads serving ~/autotune: a concurrent call is refused at once
+#: parameters a running ~/autotune holds (refused until it ends): its own settings, and the
+#: gains it will set
+AUTOTUNE_HELD = frozenset({'kp', 'ti', 'td', 'autotune_wire', 'autotune_base', 'autotune_step',
+                           'autotune_settle', 'autotune_duration', 'autotune_rule'})
 EVENT_DIAG_PERIOD = 0.2         # s between event-triggered /diagnostics (rejects, clamps)
 KINEMATICS_TIMEOUT = 1.0        # s without ``sections`` while wire_strain flows: kinematics lost
 SPIN_TIMEOUT = 0.1              # s, longest wait in spin_once: the reaction time to a signal
@@ -244,6 +269,29 @@ def load_sensing(name: str, description: Any) -> SelfSensing | None:
     return SelfSensing.from_yaml(path, description)
 
 
+@dataclass
+class AutotuneRun:
+    """One ``~/autotune`` identification step.
+
+    Created by the service thread under ``ControllerNode._autotune_lock`` (the check that no
+    run is in progress and the start are one step); then driven by the control thread, which
+    alone writes the record. ``settings`` is the snapshot of the parameters the run holds
+    (``autotune_*`` and the rule; ``max_current`` stays live so that lowering it applies at
+    once).
+    """
+
+    settings: ControllerSettings
+    wire: str
+    j: int
+    done: threading.Event = field(default_factory=threading.Event)
+    start: float | None = None                  # s, stamp of the run's first sample
+    t: list[float] = field(default_factory=list)     # s since start
+    u: list[float] = field(default_factory=list)     # A, step current
+    y: list[float] = field(default_factory=list)     # Ω, measured resistance
+    result: tuple[bool, str] = (False, 'autotune did not finish')
+    finishing: bool = False                     # identifying and applying (control thread)
+
+
 class ControllerNode(Node):
     """The controller node (see the module docstring).
 
@@ -255,6 +303,9 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any):
         super().__init__(NODE_NAME, **kwargs)
+        # supervision runs on the steady clock whatever use_sim_time says: a /clock that
+        # stops, runs slow or never comes must not stop the stale-input watch
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         robot = self.declare_parameter('robot', 'goergen_3wire', _descriptor(
             'shipped robot id or robot description YAML path', _S, read_only=True)).value
         self.executor_kind = self.declare_parameter('executor', 'events', _descriptor(
@@ -273,6 +324,7 @@ class ControllerNode(Node):
         self.n = len(self.wire_ids)
         self._wire_index = {w: j for j, w in enumerate(self.wire_ids)}
         self._section_index = {s: i for i, s in enumerate(d.section_ids)}
+        self._nominal_resistance = nominal_resistance(d)     # Ω per wire, NaN if unknown
         base = LoopConfig.from_description(d, load_calibration=False)
         self._declare_parameters(base)
         self.settings = build_settings(self._values(), d)
@@ -288,7 +340,7 @@ class ControllerNode(Node):
         self._order: np.ndarray | None = None       # message index of each description wire
         self._last_stamp: float | None = None        # s, stamp of the last control step
         self._next_due = -math.inf
-        self._last_arrival: float | None = None      # s (node clock) of the last sample
+        self._last_arrival: float | None = None      # s (steady) of the last valid sample
         self._stale = False
         self._stale_events = 0
         self._samples = 0
@@ -304,8 +356,16 @@ class ControllerNode(Node):
         self._last_output: LoopOutput | None = None
         self._last_state_pub = -math.inf
         self._last_level: int | None = None
-        self._autotune: dict[str, Any] | None = None
+        self._autotune: AutotuneRun | None = None
+        self._autotune_lock = threading.Lock()       # service thread vs control thread
         self._autotune_result = ''
+        # implausible samples dropped (sma_control.measurement) and non-finite outputs
+        self._dropped = 0
+        self._last_dropped = ''
+        self._last_drop_time = -math.inf
+        self._nonfinite_outputs = 0
+        self._last_nonfinite = ''
+        self._last_nonfinite_time = -math.inf
         self._last_currents = np.zeros(self.n)
         self._pending_sensing: SelfSensing | None = None
         self._input_period = math.nan                # s, mean spacing of incoming samples
@@ -325,7 +385,7 @@ class ControllerNode(Node):
         self._last_internal_error = ''
         self._last_internal_time = -math.inf
         # the consumer of wire_strain (kinematics answers on sections)
-        self._sections_seen: float | None = None     # s (node clock) of the last sections
+        self._sections_seen: float | None = None     # s (steady) of the last sections
         self._last_strain_pub = -math.inf
         self._kinematics_lost = False
 
@@ -356,9 +416,11 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(guard('set_parameters', self._validate_parameters,
                                                   self._parameters_failed))
         self.add_post_set_parameters_callback(guard('parameters', self._apply_parameters))
-        self.create_timer(DIAGNOSTICS_PERIOD, guard('diagnostics', self._publish_diagnostics))
+        self.create_timer(DIAGNOSTICS_PERIOD, guard('diagnostics', self._publish_diagnostics),
+                          clock=self._steady)
         self._stale_timer = self.create_timer(self._watch_period(),
-                                              guard('input watch', self._watch_input))
+                                              guard('input watch', self._watch_input),
+                                              clock=self._steady)
 
         self._command_msg = Float64MultiArray()
         self._strain_msg = JointState()
@@ -448,6 +510,19 @@ class ControllerNode(Node):
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changes = {prm.name: prm.value for prm in params}
         try:
+            if 'use_sim_time' in changes \
+                    and changes['use_sim_time'] != self.get_parameter('use_sim_time').value:
+                raise ControlConfigError(
+                    f'parameter use_sim_time cannot change at run time (it is '
+                    f'{self.get_parameter("use_sim_time").value!r}): the time base of the '
+                    f'sample stamps would jump; set it at start (supervision runs on the '
+                    f'steady clock either way)')
+            run = self._autotune
+            held = sorted(AUTOTUNE_HELD & set(changes))
+            if run is not None and not run.finishing and held:
+                raise ControlConfigError(
+                    f'parameters {held!r} are held by the running autotune of {run.wire!r} '
+                    f'until it ends (~{self._autotune_left(run):.1f} s left); set them after')
             if 'preset' in changes and changes['preset']:
                 if self.description.mode != 'feed_forward':
                     raise ControlConfigError(f'parameter preset: robot {self.description.id!r} '
@@ -494,7 +569,15 @@ class ControllerNode(Node):
             self.destroy_timer(self._stale_timer)
             self._stale_timer = self.create_timer(self._watch_period(),
                                                   self._guarded('input watch',
-                                                                self._watch_input))
+                                                                self._watch_input),
+                                                  clock=self._steady)
+        with self._autotune_lock:
+            run = self._autotune
+            if run is not None and run.start is None:
+                # a change validated just before a run was started, applied just after:
+                # the run, which has not taken a sample yet, holds the new values
+                wire = self.settings.autotune_wire or self.wire_ids[0]
+                run.settings, run.wire, run.j = self.settings, wire, self._wire_index[wire]
 
     def _apply_settings(self, s: ControllerSettings, reload_calibration: bool) -> None:
         loop = self.loop
@@ -583,7 +666,9 @@ class ControllerNode(Node):
             self._publish_diagnostics()
 
     def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        """Steady (monotonic) time [s]: arrival times, timeouts, throttles. The node's ROS
+        clock (``use_sim_time``) only stamps messages."""
+        return self._steady.now().nanoseconds * 1e-9
 
     def _reject(self, topic: str, reason: str) -> None:
         self._rejected += 1
@@ -812,6 +897,13 @@ class ControllerNode(Node):
             self._bad_sample_reason = str(exc)
             self._throttled('bad sample', 'error', f'wire_states ignored: {exc}')
             return
+        r, i = position[order], effort[order]
+        faults = check_sample(r, i, self.loop.measurement_limits)
+        if faults:
+            # before anything of the sample (stamp, values) enters a state: the next valid
+            # sample continues as after a lost one
+            self._drop_sample(faults, arrival)
+            return
         self._samples += 1
         self._last_arrival = arrival
         stamp = _stamp_seconds(msg.header.stamp) or arrival
@@ -828,7 +920,6 @@ class ControllerNode(Node):
         else:
             dt = stamp - last
         self._last_stamp = stamp
-        r, i = position[order], effort[order]
         if self._pending:
             self._apply_pending()
         self._check_wires(stamp, r)
@@ -842,14 +933,13 @@ class ControllerNode(Node):
             self._throttled('step', 'error', f'control step failed: {exc}; commanding zero')
             out = None
         currents = np.zeros(self.n) if out is None else out.currents
-        if self._autotune is not None:
-            currents = self._autotune_step(stamp, r, i)
+        run = self._autotune
+        if run is not None:
+            currents = self._autotune_step(run, stamp, r, i)
         if self._failed:
             currents = currents.copy()
             currents[list(self._failed)] = 0.0
-        self._command_msg.data = _float_array(currents)
-        self.pub_command.publish(self._command_msg)
-        self._last_currents = currents
+        currents = self._publish_command(currents)
         self._steps += 1
         if out is None:
             return
@@ -869,6 +959,38 @@ class ControllerNode(Node):
             self._throttled(f'flag {flag[:24]}', 'warning', flag)
         if resumed:
             self._publish_diagnostics()
+
+    def _drop_sample(self, faults: tuple[SampleFault, ...], arrival: float) -> None:
+        """Count and report a sample with physically impossible values (not used)."""
+        self._dropped += 1
+        self._last_dropped = describe_faults(faults)
+        self._last_drop_time = arrival
+        self._throttled('dropped sample', 'warning',
+                        f'wire_states sample dropped ({self._dropped} so far): implausible '
+                        f'{self._last_dropped}')
+        self._event_diagnostics()
+
+    def _publish_command(self, currents: np.ndarray) -> np.ndarray:
+        """Publish ``currents`` [A] as ``current_command``; the values published.
+
+        The last line of defence: a non-finite value (a defect of the control law; the driver
+        would reject the whole command) is replaced by 0 A for that wire, counted and
+        reported ERROR.
+        """
+        bad = ~np.isfinite(currents)
+        if bad.any():
+            currents = np.where(bad, 0.0, currents)
+            self._nonfinite_outputs += 1
+            self._last_nonfinite = ', '.join(self.wire_ids[j] for j in np.flatnonzero(bad))
+            self._last_nonfinite_time = self._now()
+            self._throttled('non-finite output', 'error',
+                            f'non-finite current for {self._last_nonfinite} replaced by 0 A '
+                            f'({self._nonfinite_outputs} so far)')
+            self._event_diagnostics()
+        self._command_msg.data = _float_array(currents)
+        self.pub_command.publish(self._command_msg)
+        self._last_currents = currents
+        return currents
 
     def _decimate(self, stamp: float, period: float) -> bool:
         """Whether the sample stamped ``stamp`` [s] is a control step at ``period`` [s].
@@ -932,8 +1054,9 @@ class ControllerNode(Node):
     def _publish_state(self, stamp: Any, out: LoopOutput, currents: np.ndarray) -> None:
         st = out.state
         modes = np.array([MODE_CODES.index(m.value) for m in st.modes], dtype=float)
-        if self._autotune is not None:
-            modes[self._autotune['j']] = MODE_CODES.index('autotune')
+        run = self._autotune
+        if run is not None:
+            modes[run.j] = MODE_CODES.index('autotune')
         table = np.stack([st.setpoint, st.measurement, st.error, st.p, st.i, st.d, currents,
                           out.strains, modes], axis=1)
         self._state_msg.header.stamp = stamp
@@ -941,6 +1064,7 @@ class ControllerNode(Node):
         self.pub_state.publish(self._state_msg)
 
     def _watch_input(self) -> None:
+        """Steady-clock timer: no valid sample for ``stale_timeout`` -> zero once, ERROR."""
         if self._stale or self._last_arrival is None:
             return
         gap = self._now() - self._last_arrival
@@ -949,91 +1073,130 @@ class ControllerNode(Node):
             self._stale_events += 1
             self._command_msg.data = _float_array(np.zeros(self.n))
             self.pub_command.publish(self._command_msg)
+            dropped = (f' ({self._dropped} implausible samples dropped so far, last: '
+                       f'{self._last_dropped})' if self._last_drop_time >= self._last_arrival
+                       else '')
             self.get_logger().error(
-                f'wire_states stale: no sample for {gap:.3f} s > stale_timeout '
-                f'{self.settings.stale_timeout:g} s; commanded zero once, then silent until '
-                f'fresh samples arrive')
-            if self._autotune is not None:
-                self._finish_autotune(error='wire_states went stale during the step')
+                f'wire_states stale: no valid sample for {gap:.3f} s > stale_timeout '
+                f'{self.settings.stale_timeout:g} s{dropped}; commanded zero once, then silent '
+                f'until fresh samples arrive')
+            run = self._autotune
+            if run is not None:
+                self._finish_autotune(run, error='wire_states went stale during the step')
             self._publish_diagnostics()
 
     # autotune -----------------------------------------------------------------------------
     def _on_autotune(self, request: Trigger.Request, response: Trigger.Response
                      ) -> Trigger.Response:
-        s = self.settings
-        wire = s.autotune_wire or self.wire_ids[0]
+        """``~/autotune`` (a service thread): start a run and wait for its result.
+
+        One run at a time: the check that none is running and the start are one step under
+        ``_autotune_lock``; a concurrent call is refused at once with the reason.
+        """
         response.success = False
-        if self.loop.feed_forward:
-            response.message = (f'robot {self.description.id!r} is feed-forward: nothing to '
-                                f'tune')
-            return response
-        if self._autotune is not None:
-            response.message = f'autotune of {self._autotune["wire"]!r} already running'
-            return response
-        if self._stale or self._last_arrival is None:
-            response.message = 'no fresh wire_states: start the driver first'
-            return response
-        done = threading.Event()
-        run: dict[str, Any] = {'wire': wire, 'j': self._wire_index[wire], 'start': None,
-                               't': [], 'u': [], 'y': [], 'done': done,
-                               'result': (False, 'autotune did not finish')}
+        with self._autotune_lock:
+            running = self._autotune
+            if self.loop.feed_forward:
+                response.message = (f'refused: robot {self.description.id!r} is feed-forward, '
+                                    f'nothing to tune')
+                return response
+            if running is not None:
+                response.message = (f'refused: autotune of {running.wire!r} already running '
+                                    f'(~{self._autotune_left(running):.1f} s left); one run at '
+                                    f'a time')
+                return response
+            if self._stale or self._last_arrival is None:
+                response.message = 'refused: no fresh wire_states (start the driver first)'
+                return response
+            s = self.settings
+            wire = s.autotune_wire or self.wire_ids[0]
+            run = AutotuneRun(s, wire, self._wire_index[wire])
+            self._autotune = run            # the control thread runs the step from here on
         self.get_logger().info(
             f'autotune {wire!r}: {s.autotune_base:g} A for {s.autotune_settle:g} s, then '
             f'{s.autotune_step:g} A for {s.autotune_duration:g} s (other wires idle, '
-            f'setpoints cleared)')
-        self._autotune = run            # the control thread runs the step from here on
-        if not done.wait(timeout=s.autotune_settle + s.autotune_duration
-                         + 10.0 * s.stale_timeout + 5.0):
-            self._autotune = None
-            run['result'] = (False, 'autotune timed out: wire_states stopped arriving')
-        response.success, response.message = run['result']
+            f'setpoints cleared; {sorted(AUTOTUNE_HELD)} held until it ends)')
+        limit = s.autotune_settle + s.autotune_duration + 10.0 * s.stale_timeout + 5.0
+        if not run.done.wait(timeout=limit):
+            with self._autotune_lock:
+                abandon = self._autotune is run and not run.finishing
+                if abandon:
+                    self._autotune = None
+                    run.result = (False, f'autotune {run.wire!r} timed out: wire_states '
+                                         f'stopped arriving; gains unchanged')
+            if not abandon:
+                run.done.wait(timeout=30.0)        # identifying: the result comes
+        response.success, response.message = run.result
         return response
 
-    def _autotune_step(self, stamp: float, r: np.ndarray, i: np.ndarray) -> np.ndarray:
-        at = self._autotune
-        s = self.settings
-        j = at['j']
-        if at['start'] is None:
-            at['start'] = stamp
+    def _autotune_left(self, run: AutotuneRun) -> float:
+        """Seconds [s] a run has still to go (its whole length before its first sample)."""
+        s = run.settings
+        total = s.autotune_settle + s.autotune_duration
+        if run.start is None or not run.t:
+            return total
+        return max(total - run.t[-1], 0.0)
+
+    def _autotune_step(self, run: AutotuneRun, stamp: float, r: np.ndarray, i: np.ndarray
+                       ) -> np.ndarray:
+        """One sample of the open-loop step [A per wire] (control thread)."""
+        s = run.settings
+        j = run.j
+        if run.start is None:
+            run.start = stamp
             self.loop.clear_setpoints()
             self._pending.clear()
             self._in_force.clear()
             self._clamp_active.clear()
-        t = stamp - at['start']
+        t = stamp - run.start
         u = s.autotune_base if t < s.autotune_settle else s.autotune_step
-        at['t'].append(t)
-        at['u'].append(u)
-        at['y'].append(r[j])
+        run.t.append(t)
+        run.u.append(u)
+        run.y.append(float(r[j]))
         currents = np.zeros(self.n)
-        currents[j] = min(u, s.max_current, self.description.wires[j].max_current)
+        # max_current is live: lowering it during a run applies at once
+        currents[j] = min(u, self.settings.max_current, self.description.wires[j].max_current)
         if t >= s.autotune_settle + s.autotune_duration:
-            self._finish_autotune()
+            self._finish_autotune(run)
             currents[:] = 0.0
         return currents
 
-    def _finish_autotune(self, error: str = '') -> None:
-        at, self._autotune = self._autotune, None
-        if at is None:
-            return
-        wire = at['wire']
+    def _finish_autotune(self, run: AutotuneRun, error: str = '') -> None:
+        """Identify, check the fit's physical bounds, set the gains (control thread)."""
+        with self._autotune_lock:
+            if self._autotune is not run or run.finishing:
+                return                      # abandoned by the service thread, or done
+            run.finishing = True            # the held parameters may now be set by the run
+        try:
+            self._conclude_autotune(run, error)
+        finally:
+            with self._autotune_lock:
+                self._autotune = None
+            run.done.set()
+            self._publish_diagnostics()
+
+    def _conclude_autotune(self, run: AutotuneRun, error: str) -> None:
+        wire = run.wire
+        s = self.settings
+        unchanged = (f'gains unchanged (kp = {s.kp:.5g}, ti = {s.ti:.4g} s, '
+                     f'td = {s.td:.4g} s)')
         if not error:
             try:
-                model, gains, slope = self._identify(at)
+                model, gains, slope = self._identify(run)
             except (ControlError, ValueError) as exc:
                 error = str(exc)
         if error:
-            message = f'autotune {wire!r} failed: {error}'
+            message = f'autotune {wire!r} failed: {error}; {unchanged}'
             self.get_logger().error(message)
             self._autotune_result = message
-            at['result'] = (False, message)
-            at['done'].set()
+            run.result = (False, message)
             return
         ti_param = 0.0 if math.isinf(gains.ti) else gains.ti
         result = self.set_parameters([Parameter('kp', value=float(gains.kp)),
                                       Parameter('ti', value=float(ti_param)),
                                       Parameter('td', value=float(gains.td))])
         failed = [r.reason for r in result if not r.successful]
-        rule = self.settings.autotune_rule
+        rule = run.settings.autotune_rule
         message = (f'wire {wire!r}: FOPDT K = {model.gain:.5g} Ohm/A, L = {model.dead_time:.4g} '
                    f's, T = {model.time_constant:.4g} s (rms {model.rms_residual:.3g} Ohm); '
                    f'dstrain/dR = {slope:.4g} 1/Ohm; {rule}: kp = {gains.kp:.5g} A/strain, '
@@ -1044,25 +1207,35 @@ class ControllerNode(Node):
             message += '; set as parameters kp, ti, td'
         self.get_logger().info(f'autotune {message}')
         self._autotune_result = message
-        at['result'] = (not failed, message)
-        at['done'].set()
-        self._publish_diagnostics()
+        run.result = (not failed, message)
 
-    def _identify(self, at: Mapping[str, Any]) -> tuple[FopdtModel, Any, float]:
-        """FOPDT fit of R(I) on the step, converted to strain units for the PID."""
-        t = np.asarray(at['t'])
-        y = np.asarray(at['y'])
-        step = StepData(t, np.asarray(at['u']), y)
+    def _identify(self, run: AutotuneRun) -> tuple[FopdtModel, Any, float]:
+        """FOPDT fit of R(I) on the step, checked against the wire's physical bounds
+        (:func:`sma_control.identification.check_fopdt`), converted to strain units for the
+        PID.
+
+        Raises
+        ------
+        IdentificationError
+            If the record cannot be fitted or the fit is outside the bounds.
+        """
+        t = np.asarray(run.t)
+        y = np.asarray(run.y)
+        step = StepData(t, np.asarray(run.u), y)
         model = fit_fopdt(step)
+        period = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        check_fopdt(model, step, nominal_output=float(self._nominal_resistance[run.j]),
+                    sample_period=period)
         sensing = self.loop.config.sensing
-        wmap = sensing.maps.get(at['wire']) if sensing is not None else None
+        wmap = sensing.maps.get(run.wire) if sensing is not None else None
         r_mid = float(np.nanmean(y[t >= step.t_step]))
-        slope = wmap.slope(r_mid, self.settings.autotune_step) if wmap is not None else math.nan
+        slope = (wmap.slope(r_mid, run.settings.autotune_step) if wmap is not None
+                 else math.nan)
         if not (math.isfinite(slope) and slope != 0.0):
             slope = self.loop.config.nominal_slope
         strain_model = FopdtModel(model.gain * abs(slope), model.dead_time, model.time_constant,
                                   model.rms_residual)
-        return model, tune(strain_model, self.settings.autotune_rule), abs(slope)
+        return model, tune(strain_model, run.settings.autotune_rule), abs(slope)
 
     # diagnostics --------------------------------------------------------------------------
     def _node_status(self) -> DiagnosticStatus:
@@ -1073,17 +1246,26 @@ class ControllerNode(Node):
         if self._bad_samples and self._samples == 0:
             level, message = _ERROR, f'wire_states unusable: {self._bad_sample_reason}'
         elif self._stale:
-            level, message = _ERROR, (f'wire_states stale (> {self.settings.stale_timeout:g} '
-                                      f's): not commanding')
+            level, message = _ERROR, (f'wire_states stale (no valid sample for > '
+                                      f'{self.settings.stale_timeout:g} s): not commanding')
+            if self._last_arrival is not None and self._last_drop_time >= self._last_arrival:
+                message += (f'; {self._dropped} implausible samples dropped, last: '
+                            f'{self._last_dropped}')
         elif now - self._last_internal_time < REJECT_WARN_TIME:
             level, message = _ERROR, f'internal error in {self._last_internal_error}'
+        elif now - self._last_nonfinite_time < OUTPUT_ERROR_TIME:
+            level, message = _ERROR, (f'non-finite current for {self._last_nonfinite} '
+                                      f'replaced by 0 A ({self._nonfinite_outputs} so far)')
         elif self._failed:
             j = next(iter(self._failed))
             level, message = _ERROR, f'wire {self.wire_ids[j]!r} {self._failed[j]}'
+        elif now - self._last_drop_time < DROP_WARN_TIME:
+            level, message = _WARN, (f'wire_states samples dropped as implausible: '
+                                     f'{self._dropped} so far, last: {self._last_dropped}')
         elif self._last_arrival is None:
             level, message = _WARN, 'waiting for wire_states'
         elif self._autotune is not None:
-            level, message = _WARN, f'autotune of {self._autotune["wire"]!r} running'
+            level, message = _WARN, f'autotune of {self._autotune.wire!r} running'
         elif self._clamp_active:
             level, message = _WARN, 'setpoint clamped: ' + next(iter(self._clamp_active.values()))
         elif now - self._last_reject_time < REJECT_WARN_TIME:
@@ -1097,7 +1279,10 @@ class ControllerNode(Node):
             'robot': self.description.id, 'mode': self.description.mode,
             'stale': str(self._stale).lower(), 'stale_events': self._stale_events,
             'samples': self._samples, 'control_steps': self._steps,
-            'bad_samples': self._bad_samples, 'rejected_setpoints': self._rejected,
+            'bad_samples': self._bad_samples, 'dropped_samples': self._dropped,
+            'last_dropped_sample': self._last_dropped,
+            'nonfinite_outputs': self._nonfinite_outputs,
+            'rejected_setpoints': self._rejected,
             'last_reject_reason': self._last_reject_reason, 'clamped_setpoints': self._clamped,
             'clamped_now': '; '.join(self._clamp_active.values()),
             'kp': f'{s.kp:.6g}', 'ti': f'{s.ti:.6g}', 'td': f'{s.td:.6g}',
@@ -1181,18 +1366,22 @@ class ControllerNode(Node):
         self.pub_command.wait_for_all_acked(Duration(seconds=0.5))
 
 
-def serve_autotune(node: ControllerNode) -> tuple[Node, SingleThreadedExecutor]:
+def serve_autotune(node: ControllerNode) -> tuple[Node, MultiThreadedExecutor]:
     """Serve ``<node>/autotune`` from a hidden helper node spun in a daemon thread.
 
     The service call blocks for the whole identification step while the samples that drive
     it are handled by the main executor. (An async callback would starve rclpy 7's
-    executors, and a multi-threaded executor runs queued samples out of order.)
+    executors, and a multi-threaded main executor would run queued samples out of order.)
+    The helper's own executor is multi-threaded with a reentrant group, so that a second
+    call during a run is answered at once (refused, see ``_on_autotune``) instead of
+    queueing behind the first and running after it.
     """
     helper = Node(f'_{node.get_name()}_autotune', namespace=node.get_namespace(),
                   context=node.context)
     helper.create_service(Trigger, f'{node.get_fully_qualified_name()}/autotune',
-                          node._on_autotune)
-    executor = SingleThreadedExecutor(context=node.context)
+                          node._guarded('~/autotune', node._on_autotune, node._service_failed),
+                          callback_group=ReentrantCallbackGroup())
+    executor = MultiThreadedExecutor(num_threads=AUTOTUNE_THREADS, context=node.context)
     executor.add_node(helper)
     threading.Thread(target=executor.spin, name='autotune', daemon=True).start()
     return helper, executor
@@ -1215,11 +1404,14 @@ parameters (-p NAME:=VALUE):
   preheat_pulse_time, preheat_ramp_start_fraction, preheat_ramp_time
                    pre-heating (fish paper): floor, activation pulse, ramp
   calibration      self-sensing calibration YAML ('' = shipped, 'none' = no maps)
-  stale_timeout    no wire_states for this long [s] -> zero command once, then silent;
-                   at most 2 s, at runtime never above its start value
+  stale_timeout    no valid wire_states for this long [s] (steady clock) -> zero command
+                   once, then silent; at most 2 s, at runtime never above its start value
   state_rate       rate of ~/state [Hz] (0 = every step)
   autotune_wire, autotune_base, autotune_step, autotune_settle, autotune_duration,
-  autotune_rule    open-loop identification step of ~/autotune [A], [s], rule
+  autotune_rule    open-loop identification step of ~/autotune [A], [s], rule (held, with
+                   kp, ti, td, while a run is in progress)
+  use_sim_time     ROS time for stamps only (supervision is on the steady clock); start-up
+                   only, a change at run time is refused
   preset           feed-forward robots: ATBR Table I trial a-f to run
 
 subscribes:  wire_states (sensor_msgs/JointState), setpoint/sections (JointState

@@ -13,11 +13,17 @@ only its PID parameters are used here.
 Here the model is fitted to the whole record by least squares (scipy), the tangent method is
 offered for comparison, and three rules map the model to PID parameters: Ziegler-Nichols
 (reaction curve), SIMC (Skogestad 2003, PI with τc = L by default) and Cohen-Coon (PID).
+
+A least-squares fit always returns numbers, also for a step that did not move the wire (a
+current below its transformation onset only warms it: the fit then follows the noise, e.g.
+L = 8e-12 s, T = 1.7e-4 s). :func:`check_fopdt` refuses a model outside the physical bounds of
+an SMA wire (:class:`FopdtBounds`) before any tuning rule turns it into gains.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -27,7 +33,8 @@ from .errors import IdentificationError
 from .types import FopdtModel, PidGains
 
 __all__ = ['StepData', 'step_from_record', 'fit_fopdt', 'tangent_method', 'ziegler_nichols',
-           'simc', 'cohen_coon', 'RULES', 'tune']
+           'simc', 'cohen_coon', 'RULES', 'tune', 'FopdtBounds', 'WIRE_FOPDT_BOUNDS',
+           'check_fopdt']
 
 
 class StepData:
@@ -194,3 +201,100 @@ def tune(model: FopdtModel, rule: str = 'zn') -> PidGains:
         raise IdentificationError(f'unknown tuning rule {rule!r}; known: {sorted(RULES)!r}') \
             from None
     return fn(model)
+
+
+@dataclass(frozen=True)
+class FopdtBounds:
+    """Physical bounds of a FOPDT model of an SMA wire's resistance step response (SI units).
+
+    The defaults (:data:`WIRE_FOPDT_BOUNDS`) are those of the 150 µm NiTi wires of the three
+    robots:
+
+    ``dead_time`` [s]
+        The fish paper's wire has L = 0.525 s (§3.2, Fig. 8); the simulated wires 0.38-1.4 s
+        between a 0.6 A and a 0.3 A step. Below one sample period (the floor is the larger of
+        the two) the record cannot resolve it, and Ziegler-Nichols' Kp = 1.2·T/(K·L) grows
+        without bound as L → 0. Above 5 s the wire has not been heated into its transformation.
+    ``time_constant`` [s]
+        The fastest response is adiabatic heating through the 10 K transformation band at the
+        wire's 0.6 A limit: m·c·ΔT/(I²R) = 9.5 mJ/K · 10 K / 2.4 W = 0.04 s (latent heat makes
+        it slower); half of that is the floor. The slowest is convective cooling in still air,
+        ρ·c·d/(4h) = 0.8 s at h = 250 W/(m² K) (the fish paper's γ0 = 1.275 s); 20 s is 25
+        times that.
+    ``relative_change`` [1]
+        |K·Δu| against the wire's nominal resistance: R = ρL²/V falls by about 2ε over a
+        contraction ε (4 % stroke: 8 %); the simulated Goergen wire moves 3 %, the fish wire
+        6-7 %. Below 0.5 % the step did not contract the wire (the ADC noise is ~0.1 % of R
+        per sample); above 50 % no wire can change.
+    ``residual_ratio`` [1]
+        The fit's rms residual may be at most this fraction of |K·Δu| (a fit to noise has
+        residuals larger than its step).
+    """
+
+    dead_time: tuple[float, float] = (1.0e-3, 5.0)
+    time_constant: tuple[float, float] = (0.02, 20.0)
+    relative_change: tuple[float, float] = (0.005, 0.5)
+    residual_ratio: float = 0.2
+
+
+#: the bounds of a 150 µm NiTi wire (see :class:`FopdtBounds`)
+WIRE_FOPDT_BOUNDS = FopdtBounds()
+
+
+def check_fopdt(model: FopdtModel, step: StepData, *, nominal_output: float = math.nan,
+                sample_period: float = 0.0, output_falls: bool = True,
+                bounds: FopdtBounds = WIRE_FOPDT_BOUNDS) -> None:
+    """Refuse a fitted model outside the physical bounds of an SMA wire.
+
+    Parameters
+    ----------
+    model : FopdtModel
+        The fit of ``step`` (gain [Ω/A], dead time and time constant [s]).
+    step : StepData
+        The record it was fitted to (its step size and length after the step).
+    nominal_output : float
+        The wire's nominal resistance [Ω] (:func:`sma_control.measurement.nominal_resistance`);
+        NaN skips the ``relative_change`` bound.
+    sample_period : float
+        [s] of the record: the dead time's floor when longer than ``bounds.dead_time[0]``.
+    output_falls : bool
+        The output must fall as the input rises (K < 0): the resistance of a contracting wire.
+
+    Raises
+    ------
+    IdentificationError
+        Naming every bound the model violates, with its value.
+    """
+    k, dead, tau = model.gain, model.dead_time, model.time_constant
+    problems = []
+    if not all(math.isfinite(v) for v in (k, dead, tau)):
+        raise IdentificationError(f'FOPDT fit is not finite: K = {k!r}, L = {dead!r} s, '
+                                  f'T = {tau!r} s')
+    floor = max(bounds.dead_time[0], sample_period)
+    if not floor <= dead <= bounds.dead_time[1]:
+        problems.append(f'dead time L = {dead:.3g} s outside [{floor:.3g}, '
+                        f'{bounds.dead_time[1]:.3g}] s')
+    if not bounds.time_constant[0] <= tau <= bounds.time_constant[1]:
+        problems.append(f'time constant T = {tau:.3g} s outside [{bounds.time_constant[0]:.3g}, '
+                        f'{bounds.time_constant[1]:.3g}] s')
+    if output_falls and not k < 0.0:
+        problems.append(f'gain K = {k:.3g} Ohm/A is not negative: the resistance did not fall '
+                        f'with the current step, so the wire did not contract (a step below '
+                        f'its transformation onset?)')
+    change = abs(k * step.du)
+    if math.isfinite(nominal_output) and nominal_output > 0.0:
+        rel = change / nominal_output
+        low, high = bounds.relative_change
+        if not low <= rel <= high:
+            problems.append(f'response |K du| = {change:.3g} Ohm is {100.0 * rel:.3g} % of the '
+                            f'nominal {nominal_output:.4g} Ohm, outside [{100.0 * low:.3g}, '
+                            f'{100.0 * high:.3g}] %')
+    if math.isfinite(model.rms_residual) and model.rms_residual > bounds.residual_ratio * change:
+        problems.append(f'rms residual {model.rms_residual:.3g} Ohm exceeds '
+                        f'{bounds.residual_ratio:g} x the response {change:.3g} Ohm')
+    record = float(step.t[-1] - step.t_step)
+    if dead + tau > record:
+        problems.append(f'L + T = {dead + tau:.3g} s exceeds the {record:.3g} s recorded after '
+                        f'the step: the response did not settle in the record')
+    if problems:
+        raise IdentificationError('FOPDT fit outside physical bounds: ' + '; '.join(problems))

@@ -43,6 +43,7 @@ from .allocation import PairAllocator, clamp_section, passive_limit_factor
 from .errors import CalibrationError, ControlConfigError, SetpointError
 from .feedforward import FeedForwardConfig, TendrilModel
 from .lead import SetpointLead
+from .measurement import MeasurementLimits, check_sample, describe_faults
 from .pid import Pid, PidConfig
 from .preheat import PreheatConfig, WirePreheater
 from .self_sensing import PairBending, SelfSensing
@@ -333,6 +334,8 @@ class ControlLoop:
                                      for w in description.wires])
         self._max = np.array([w.max_current for w in description.wires])
         self._prestrain = np.array([w.prestrain for w in description.wires])
+        #: plausible measurement bands (:mod:`sma_control.measurement`)
+        self.measurement_limits = MeasurementLimits.from_description(description)
         self.feed_forward = description.mode == 'feed_forward'
         if self.feed_forward:
             self._tendril = TendrilModel(description, self.config.feed_forward)
@@ -633,6 +636,13 @@ class ControlLoop:
         now : float
             Time of this sample [s] (recorded; gaps beyond ``stale_timeout`` are stale).
 
+        A sample with a physically impossible value (:func:`sma_control.measurement.
+        check_sample`: a resistance or current outside the wire's plausible band, inf, a
+        finite resistance with a NaN current; a NaN resistance alone is a wire not measured,
+        not a fault) is dropped: nothing of it enters any filter, integrator or timing state,
+        the previous currents are returned with ``state.stale`` set and the faults in
+        ``state.extra['dropped']``, and the next valid sample continues as after a lost one.
+
         Raises
         ------
         ValueError
@@ -644,6 +654,15 @@ class ControlLoop:
             raise ValueError(f'resistance and current need shape ({self._n},) for wires '
                              f'{list(self.wire_ids)!r}, got {np.shape(resistance)!r} and '
                              f'{np.shape(current)!r}')
+        faults = check_sample(r, i_meas, self.measurement_limits)
+        if faults:
+            nan = np.full(self._n, np.nan)
+            state = LoopState(now, nan, nan, nan, nan, nan, nan, (WireMode.HOLD,) * self._n,
+                              stale=True, flags=(f'sample dropped: {describe_faults(faults)}',),
+                              extra={'dropped': faults})
+            strains = (self._tendril.strains(self._pitch) if self.feed_forward
+                       else self._filtered.copy())
+            return LoopOutput(self._last_currents.copy(), strains, state)
         r = np.where(np.isfinite(r) & (r > 0.0), r, np.nan)
         flags = self._pending_flags
         self._pending_flags = []
