@@ -1,12 +1,14 @@
 """Calibration of the self-sensing maps: a current sweep on the robot, a fit per wire, a file.
 
 ``python -m sma_control.calibration --robot R --output FILE`` runs a calibration sequence on
-the simulated robot (:class:`sma_sim_hw.robot_sim.RobotSim`) -- or reads hardware data from a
-CSV (``--csv``: columns ``t``, ``<wire>_resistance``, ``<wire>_current``, ``<wire>_strain``
-with the strain from an external measurement) -- fits every map kind of
-:mod:`sma_control.self_sensing` to it, evaluates them on a second, independent random sequence
-against the truth, and writes the chosen kind (``--kind``, default: the best on the
-evaluation) as the YAML the controller loads. ``--json`` prints the accuracy table.
+the simulated robot (:class:`sma_sim_hw.robot_sim.RobotSim`, the default source) -- or reads
+recorded data from a rosbag2 bag (``--bag DIR``: ``wire_states`` and a truth topic,
+``--truth-topic``, either the sections as ``sim/sections`` carries them or a
+geometry_msgs/PoseStamped tip pose from a motion-capture system; :mod:`sma_control.recorded`)
+-- fits every map kind of :mod:`sma_control.self_sensing` to it, evaluates them on a second,
+independent stretch against the truth (a second random sequence on the simulator; the last
+``--eval-fraction`` of a bag), and writes the chosen kind (``--kind``, default: the best on
+the evaluation) as the YAML the controller loads. ``--json`` prints the accuracy table.
 
 The sequence: for each section in turn one wire (or, on a three-wire section, a pair) is driven
 with random current levels between the pre-heat floor and ``max_current`` -- ramps up and down
@@ -34,8 +36,9 @@ from .self_sensing import (KINDS, LinearBendingMap, PairBending, SelfSensing, Wi
                            table_features)
 
 __all__ = ['Record', 'run_sequence', 'calibration_currents', 'fit_maps', 'evaluate',
-           'calibrate', 'main', 'bending_angles', 'steady_bending_maps', 'steady_staircase',
-           'steady_maps', 'monotone_table', 'preheat_floor']
+           'calibrate', 'calibrate_records', 'split_record', 'main', 'bending_angles',
+           'steady_bending_maps', 'steady_staircase', 'steady_maps', 'monotone_table',
+           'preheat_floor']
 
 
 @dataclass(frozen=True)
@@ -538,6 +541,27 @@ def calibrate(description: Any, *, duration: float = 60.0, dt: float = 0.02, see
                                                            floor), dt, seed)
     test = run_sequence(description, calibration_currents(description, eval_duration, dt,
                                                           seed + 1000, floor), dt, seed + 1)
+    return calibrate_records(description, train, test, floor=floor)
+
+
+def split_record(record: Record, eval_fraction: float) -> tuple[Record, Record]:
+    """(training, evaluation): the record cut in time, the last ``eval_fraction`` for the
+    evaluation."""
+    if not 0.05 <= eval_fraction <= 0.5:
+        raise CalibrationError(f'eval fraction must be in [0.05, 0.5], got {eval_fraction!r}')
+    cut = int(round(record.t.size * (1.0 - eval_fraction)))
+
+    def part(sl: slice) -> Record:
+        force = None if record.force is None else record.force[sl]
+        t = record.t[sl]
+        return Record(t - t[0] + record.dt, record.resistance[sl], record.current[sl],
+                      record.strain[sl], record.bending[sl], record.dt, force)
+    return part(slice(0, cut)), part(slice(cut, None))
+
+
+def calibrate_records(description: Any, train: Record, test: Record, *, floor: float = 0.05
+                      ) -> tuple[dict[str, SelfSensing], dict[str, dict[str, float]]]:
+    """Fit every map kind on ``train`` and evaluate each on ``test`` (see :func:`calibrate`)."""
     sensors = {}
     table = {}
     pairs = bool(PairBending(description).pairs)
@@ -582,7 +606,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='print the accuracy table as JSON')
     p.add_argument('--no-steady', action='store_true',
                    help='antagonistic pairs: keep the fitted bending maps instead of the '
-                        'quasi-static staircase maps and steady-current feed-forward tables')
+                        'quasi-static staircase maps and steady-current feed-forward tables '
+                        '(implied by --bag: the staircase runs on the simulator)')
+    p.add_argument('--bag', type=Path, default=None, metavar='DIR',
+                   help='fit to a rosbag2 bag (sqlite3 or MCAP) instead of the simulator')
+    p.add_argument('--truth-topic', default='sim/sections',
+                   help='--bag: the truth: JointState <section>/kappa, /phi[, /length] or a '
+                        'PoseStamped tip pose in the base frame (default sim/sections)')
+    p.add_argument('--states-topic', default='wire_states', help='--bag: the wire states')
+    p.add_argument('--eval-fraction', type=float, default=0.3,
+                   help='--bag: last share of the bag kept for the evaluation (0.05-0.5)')
     return p
 
 
@@ -598,12 +631,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                                    f'{args.dt!r}, {args.duration!r}')
         description = load_robot(args.robot)
         floor = preheat_floor(description)
-        sensors, table = calibrate(description, duration=args.duration, dt=args.dt,
-                                   seed=args.seed, eval_duration=max(args.eval_duration, 5.0),
-                                   floor=floor)
+        if args.bag is not None:
+            from .recorded import record_from_bag
+            if any(s.kind == 'tendril' for s in description.sections):
+                raise CalibrationError(f'robot {description.id!r} has tendril zones: they '
+                                       f'are not self-sensing (feed-forward only)')
+            record = record_from_bag(description, args.bag, states_topic=args.states_topic,
+                                     truth_topic=args.truth_topic, dt=args.dt)
+            train, test = split_record(record, args.eval_fraction)
+            sensors, table = calibrate_records(description, train, test, floor=floor)
+            source = {'bag': str(args.bag), 'truth_topic': args.truth_topic,
+                      'seconds': float(record.t[-1])}
+        else:
+            sensors, table = calibrate(description, duration=args.duration, dt=args.dt,
+                                       seed=args.seed,
+                                       eval_duration=max(args.eval_duration, 5.0), floor=floor)
+            source = {'duration': args.duration, 'seed': args.seed}
         kind = (min(KINDS, key=lambda k: table[k]['strain_rms']) if args.kind == 'best'
                 else args.kind)
-        if not args.no_steady and PairBending(description).pairs:
+        if args.bag is None and not args.no_steady and PairBending(description).pairs:
             bending, heat, cool = steady_maps(description, dt=args.dt, seed=args.seed)
             sensors[kind] = SelfSensing(description.wire_ids, sensors[kind].maps,
                                         bending_maps=bending, heating_currents=heat,
@@ -613,8 +659,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 args.dt, args.seed + 1)
             table['steady'] = evaluate(description, test, sensors[kind])
         sensors[kind].to_yaml(args.output, description.id,
-                              meta={'kind': kind, 'duration': args.duration, 'dt': args.dt,
-                                    'seed': args.seed,
+                              meta={'kind': kind, 'dt': args.dt, **source,
                                     'evaluation': table.get('steady', table[kind])})
     except (ValueError, OSError) as exc:
         print(f'{parser.prog}: error: {exc}', file=sys.stderr)
