@@ -280,6 +280,27 @@ def start_driver(graph: Any, **params: Any) -> Any:
     return graph.start('sma_driver', 'driver', params=params)
 
 
+CONTROLLER_STATUS = 'sma_controller: controller'
+
+
+def controller_values(probe: Probe) -> dict[str, str]:
+    """The key/values of the controller's latest node status ({} before the first)."""
+    st = probe.status(CONTROLLER_STATUS)
+    return values(st) if st is not None else {}
+
+
+def start_controlled(graph: Any, probe: Probe, **ctl: Any) -> tuple[Any, Any]:
+    """A driver (200 Hz) and a controller process (``stale_timeout`` 0.3 s unless given);
+    returns once the controller commands and reports its status."""
+    drv = start_driver(graph)
+    ctl.setdefault('stale_timeout', 0.3)
+    c = graph.start('sma_control', 'controller', params=ctl)
+    probe.wait_states(10, timeout=30.0)
+    probe.wait_for(lambda: len(probe.commands) > 10 and probe.status(CONTROLLER_STATUS)
+                   is not None, timeout=30.0, message='controller commanding and reporting')
+    return drv, c
+
+
 @pytest.fixture
 def driver_starter(ros_graph: Any) -> Callable[..., Any]:
     """Factory: ``driver_starter(**params)`` starts a driver process in the test's graph."""
@@ -288,3 +309,5 @@ def driver_starter(ros_graph: Any) -> Callable[..., Any]:
 
 Probe.level = staticmethod(level)
 Probe.values = staticmethod(values)
+Probe.controller_values = controller_values
+Probe.start_controlled = lambda self, **ctl: start_controlled(self.graph, self, **ctl)

@@ -33,21 +33,6 @@ CONTROLLER = '/sma_controller'
 SETPOINT = (['s1/kappa', 's1/phi'], [3.0, 0.0])
 
 
-def _ctl_values(probe: Any) -> dict[str, str]:
-    st = probe.status(CTRL)
-    return probe.values(st) if st is not None else {}
-
-
-def _start(ros_graph: Any, probe: Any, **ctl: Any) -> tuple[Any, Any]:
-    drv = ros_graph.start('sma_driver', 'driver', params={'publish_rate': 200.0})
-    ctl.setdefault('stale_timeout', 0.3)
-    c = ros_graph.start('sma_control', 'controller', params=ctl)
-    probe.wait_states(10, timeout=30.0)
-    probe.wait_for(lambda: len(probe.commands) > 10 and probe.status(CTRL) is not None,
-                   timeout=30.0, message='controller commanding and reporting')
-    return drv, c
-
-
 def _truth(probe: Any, first: int) -> np.ndarray:
     """(kappa [1/m], phi [rad]) of s1 in every sim/sections message from index ``first``."""
     rows = [dict(zip(m.name, m.position)) for m in probe.sections[first:]]
@@ -67,7 +52,7 @@ def test_spoofed_wire_states_are_dropped_and_control_continues(ros_graph, probe)
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
-    _, ctl = _start(ros_graph, probe)
+    _, ctl = probe.start_controlled()
     spoofer = probe.node.create_publisher(JointState, 'wire_states', qos_profile_sensor_data)
     probe.send_sections(*SETPOINT)
     ros_graph.spin_for(8.0)                        # settles (3.5-4.4 1/m, README)
@@ -84,7 +69,7 @@ def test_spoofed_wire_states_are_dropped_and_control_continues(ros_graph, probe)
         msg = JointState(name=['w1', 'w2', 'w3'], position=position, effort=effort)
         msg.header.stamp = probe.node.get_clock().now().to_msg()
         deadline = time.monotonic() + 5.0
-        while int(_ctl_values(probe).get('dropped_samples', '0')) <= k:
+        while int(probe.controller_values().get('dropped_samples', '0')) <= k:
             assert time.monotonic() < deadline, f'spoofed sample {name!r} not reported'
             spoofer.publish(msg)                     # best effort: again if it was lost
             ros_graph.spin_for(0.4)
@@ -100,7 +85,7 @@ def test_spoofed_wire_states_are_dropped_and_control_continues(ros_graph, probe)
     print(f'truth kappa before {before[:, 0].mean():.3f} 1/m, during/after spoofing '
           f'{during[:, 0].min():.3f}..{during[:, 0].max():.3f}, last 1.5 s '
           f'{after[:, 0].mean():.3f} 1/m; phi max {np.abs(during[:, 1]).max():.3f} rad; '
-          f'{sent.shape[0]} commands, dropped {_ctl_values(probe)["dropped_samples"]}')
+          f'{sent.shape[0]} commands, dropped {probe.controller_values()["dropped_samples"]}')
     assert abs(after[:, 0].mean() - before[:, 0].mean()) < 0.6, (before.mean(0), after.mean(0))
     assert np.abs(during[:, 0] - before[:, 0].mean()).max() < 1.0
     assert np.abs(during[:, 1]).max() < 0.3
@@ -110,7 +95,7 @@ def test_spoofed_wire_states_are_dropped_and_control_continues(ros_graph, probe)
             f'wire_states samples dropped as implausible: {k + 1} so far, last: '), (k, message)
     assert 'w1 resistance 1e+308 Ohm outside [3.357, 13.43] Ohm' in warned[0][1]
     assert 'w2 current -inf A' in warned[1][1] and 'w1 current nan' in warned[2][1]
-    v = _ctl_values(probe)
+    v = probe.controller_values()
     assert int(v['dropped_samples']) >= len(SPOOFS) and v['nonfinite_outputs'] == '0'
     # and OK again 2 s after the last one, the count kept
     assert 'dropped' not in probe.status(CTRL).message and probe.level(probe.status(CTRL)) == 0
@@ -122,7 +107,7 @@ def test_spoofed_wire_states_are_dropped_and_control_continues(ros_graph, probe)
 def test_concurrent_autotune_one_run_parameters_held_no_impossible_fit(ros_graph, probe):
     from std_srvs.srv import Trigger
 
-    _, ctl = _start(ros_graph, probe, autotune_duration=3.0)
+    _, ctl = probe.start_controlled(autotune_duration=3.0)
     probe.send_sections(*SETPOINT)
     ros_graph.spin_for(2.0)                            # in motion towards the setpoint
     names = ['kp', 'ti', 'td', 'autotune_wire']
@@ -187,20 +172,20 @@ def test_use_sim_time_change_at_run_time_is_refused(ros_graph, probe):
 def test_stale_watch_fires_with_sim_time_and_no_clock(ros_graph, probe):
     """use_sim_time:=true and nobody publishes /clock: the node's ROS time stands still, but
     the stale watch (steady clock) commands zero and reports ERROR when the driver is killed."""
-    drv, ctl = _start(ros_graph, probe, use_sim_time=True, stale_timeout=0.3)
+    drv, ctl = probe.start_controlled(use_sim_time=True, stale_timeout=0.3)
     deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline and probe.commands[-1][1][0] <= 0.04:
         probe.send_wires(['w1'], [6.6])
         ros_graph.spin_for(0.2)
     assert probe.commands[-1][1][0] > 0.04, 'w1 not driven'
-    stale0 = int(_ctl_values(probe)['stale_events'])
+    stale0 = int(probe.controller_values()['stale_events'])
     drv.kill()
     t_kill = time.monotonic()
     probe.wait_for(lambda: any(t > t_kill and np.all(c == 0.0) for t, c in probe.commands),
                    timeout=5.0, message='a zero command after the driver died')
     t_zero = next(t for t, c in probe.commands if t > t_kill and np.all(c == 0.0))
     probe.wait_for(lambda: probe.level(probe.status(CTRL)) == 2
-                   and _ctl_values(probe)['stale'] == 'true', timeout=5.0,
+                   and probe.controller_values()['stale'] == 'true', timeout=5.0,
                    message='stale ERROR on /diagnostics')
     st = probe.status(CTRL)
     print(f'zero command {t_zero - t_kill:.3f} s after SIGKILL of the driver; {st.message!r}')

@@ -30,20 +30,6 @@ ATOL = 0.01          # A
 ROBOTS = Path(__file__).resolve().parents[2] / 'src/sma_kinematics/sma_kinematics/robots'
 
 
-def _values(probe: Any) -> dict[str, str]:
-    st = probe.status(CTRL)
-    return probe.values(st) if st is not None else {}
-
-
-def _start(ros_graph: Any, probe: Any, **ctl: Any) -> tuple[Any, Any]:
-    drv = ros_graph.start('sma_driver', 'driver', params={'publish_rate': 200.0})
-    ctl.setdefault('stale_timeout', 0.3)
-    c = ros_graph.start('sma_control', 'controller', params=ctl)
-    probe.wait_states(10, timeout=30.0)
-    probe.wait_for(lambda: len(probe.commands) > 10, timeout=30.0, message='controller up')
-    return drv, c
-
-
 BAD_SECTION_SETPOINTS = [
     ('unknown_section', ['s9/kappa'], [1.0]),
     ('unknown_field', ['s1/alpha'], [1.0]),
@@ -67,22 +53,23 @@ BAD_WIRE_SETPOINTS = [
 
 @pytest.mark.timeout(120)
 def test_bad_setpoints_rejected_with_reason_and_no_state_change(ros_graph, probe):
-    _, ctl = _start(ros_graph, probe)
+    _, ctl = probe.start_controlled()
     # a good setpoint in force first
     deadline = time.monotonic() + 20.0
     while time.monotonic() < deadline and probe.commands[-1][1][0] <= 0.04:
         probe.send_wires(['w1'], [6.95])
         ros_graph.spin_for(0.2)
     assert probe.commands[-1][1][0] > 0.04, 'the good setpoint is not tracked'
-    count = int(_values(probe).get('rejected_setpoints', '0'))
+    count = int(probe.controller_values().get('rejected_setpoints', '0'))
     for topic, cases in (('sections', BAD_SECTION_SETPOINTS), ('wires', BAD_WIRE_SETPOINTS)):
         for name, names, position in cases:
             send = probe.send_sections if topic == 'sections' else probe.send_wires
             send(names, position)
             count += 1
-            probe.wait_for(lambda: int(_values(probe).get('rejected_setpoints', '0')) >= count,
-                           timeout=10.0, message=f'setpoint/{topic} {name} rejected')
-            reason = _values(probe)['last_reject_reason']
+            probe.wait_for(lambda: int(probe.controller_values().get(
+                'rejected_setpoints', '0')) >= count, timeout=10.0,
+                message=f'setpoint/{topic} {name} rejected')
+            reason = probe.controller_values()['last_reject_reason']
             assert f'setpoint/{topic}' in reason, (name, reason)
     assert ctl.alive()
     # the w1 setpoint is still in force: w1 is still driven, the others are not
@@ -94,7 +81,7 @@ def test_bad_setpoints_rejected_with_reason_and_no_state_change(ros_graph, probe
 
 @pytest.mark.timeout(90)
 def test_out_of_range_setpoints_clamped_with_a_warning(ros_graph, probe):
-    _, ctl = _start(ros_graph, probe)
+    _, ctl = probe.start_controlled()
     probe.send_wires(['w1'], [1.0])           # far below any reachable resistance
     probe.wait_for(lambda: probe.status(CTRL) is not None
                    and probe.level(probe.status(CTRL)) == 1
