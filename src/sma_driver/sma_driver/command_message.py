@@ -54,6 +54,8 @@ def command_values(raw: bytes) -> NDArray[np.float64]:
         pos = _align(pos + 4 + u32(pos), 4) + 8        # label, size, stride
     pos += 4                                           # data_offset
     count = u32(pos)
+    if count == 0:                                     # no padding follows an empty sequence
+        return np.empty(0)
     pos = _align(pos + 4, 8)
     if pos + 8 * count > size:
         raise ValueError(f'data announces {count} values, the message holds '

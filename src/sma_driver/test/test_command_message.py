@@ -48,3 +48,9 @@ def test_a_count_beyond_the_bytes_is_refused():
     raw[12:16] = (1_000_000_000).to_bytes(4, 'little')
     with pytest.raises(ValueError, match='announces 1000000000 values'):
         command_values(bytes(raw))
+
+
+def test_empty_data_without_trailing_padding():
+    """An empty sequence at the end needs no padding: a writer may end the message there."""
+    raw = b'\x00\x01\x00\x00' + bytes(12)       # no dims, data_offset 0, 0 values
+    assert command_values(raw).size == 0
