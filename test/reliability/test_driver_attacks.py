@@ -150,6 +150,22 @@ def test_every_lifecycle_request_from_every_state_is_answered(ros_graph, probe):
         req = ChangeState.Request(transition=Transition(id=tid, label=label))
         return probe.call(ChangeState, '/sma_driver/change_state', req).success
 
+    # the first reply of a service can be lost while its response topic is still being
+    # matched (a DDS discovery race of every ROS 2 service): warm each service up with a
+    # request that changes nothing, retried, before counting on its answers
+    for srv, name, req in (
+            (GetState, 'get_state', GetState.Request()),
+            (GetAvailableTransitions, 'get_available_transitions',
+             GetAvailableTransitions.Request()),
+            (ChangeState, 'change_state', ChangeState.Request(transition=Transition(id=99)))):
+        for attempt in range(5):
+            try:
+                probe.call(srv, f'/sma_driver/{name}', req, timeout=3.0)
+                break
+            except AssertionError:
+                if attempt == 4:
+                    raise
+
     reach = {State.PRIMARY_STATE_UNCONFIGURED: [],
              State.PRIMARY_STATE_INACTIVE: [Transition.TRANSITION_CONFIGURE],
              State.PRIMARY_STATE_ACTIVE: [Transition.TRANSITION_CONFIGURE,
