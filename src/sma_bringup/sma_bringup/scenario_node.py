@@ -10,6 +10,12 @@ once per change for feed-forward scenarios (rate 0). The scenario clock starts w
 the node's clock (``use_sim_time`` works).
 QoS: reliable, transient local, depth 10 (a late subscriber still gets the last setpoint).
 After the scenario's duration the last setpoint holds; with ``--exit-at-end`` the node exits 0.
+
+A scenario that drives the wires itself (``calibration``) publishes ``current_command``
+(std_msgs/Float64MultiArray, A per wire) at its rate instead, for a driver with no controller
+running; ``--min-subscribers`` then counts the subscribers of ``current_command`` (the driver,
+and a recorder); at its end it commands zero once (and the driver's watchdog ends any current
+if the node dies).
 """
 
 from __future__ import annotations
@@ -134,6 +140,7 @@ def _make_node_class():
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
 
     class _ScenarioPublisher(Node):
         """Publishes one scenario on ``setpoint/sections`` (module docstring)."""
@@ -146,12 +153,20 @@ def _make_node_class():
             self.wait = wait
             self.exit_at_end = exit_at_end
             self.exit_code: int | None = None
-            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.pub = self.create_publisher(JointState, 'setpoint/sections', qos)
-            self.msg = JointState()
-            self.msg.name = [f'{s}/{f}' for s in scenario.setpoint(0.0)
-                             for f in ('kappa', 'phi')]
+            self.drives = scenario.currents is not None
+            if self.drives:
+                self.topic = 'current_command'
+                self.pub = self.create_publisher(Float64MultiArray, self.topic, QoSProfile(
+                    depth=10, reliability=ReliabilityPolicy.RELIABLE))
+                self.msg = Float64MultiArray()
+            else:
+                self.topic = 'setpoint/sections'
+                qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                self.pub = self.create_publisher(JointState, self.topic, qos)
+                self.msg = JointState()
+                self.msg.name = [f'{s}/{f}' for s in scenario.setpoint(0.0)
+                                 for f in ('kappa', 'phi')]
             self.created = self._now()
             self.start: float | None = None
             self.last: list[float] | None = None
@@ -162,7 +177,7 @@ def _make_node_class():
                 f'scenario {scenario.name!r} for {scenario.robot!r}: {scenario.title}; '
                 f'{scenario.duration:g} s, '
                 f'{f"{scenario.rate:g} Hz" if scenario.rate > 0 else "on change"}; '
-                f'waiting for a subscriber of setpoint/sections')
+                f'waiting for a subscriber of {self.topic}')
 
         def _now(self) -> float:
             return self.get_clock().now().nanoseconds * 1e-9
@@ -175,13 +190,27 @@ def _make_node_class():
                     self.get_logger().info(f'subscriber matched: scenario '
                                            f'{self.scenario.name!r} started')
                 elif now - self.created > self.wait:
-                    self.get_logger().error(f'no subscriber of setpoint/sections within '
+                    self.get_logger().error(f'no subscriber of {self.topic} within '
                                             f'{self.wait:g} s')
                     self.exit_code = 1
                     return
                 else:
                     return
             t = now - self.start
+            if self.drives:
+                done = t >= self.scenario.duration
+                self.msg.data = [0.0] * len(self.scenario.currents(0.0)) if done else \
+                    [float(c) for c in self.scenario.currents(t)]
+                if not done or self.last is None:
+                    self.pub.publish(self.msg)
+                    self.sent += 1
+                if done:
+                    self.last = self.msg.data       # zero once, then nothing more
+                if done and self.exit_at_end:
+                    self.get_logger().info(f'scenario {self.scenario.name!r} finished after '
+                                           f'{t:.1f} s ({self.sent} commands, the last zero)')
+                    self.exit_code = 0
+                return
             values = [v for pair in self.scenario.at(t).values() for v in pair]
             if self.scenario.rate > 0 or values != self.last:
                 self.msg.header.stamp = self.get_clock().now().to_msg()

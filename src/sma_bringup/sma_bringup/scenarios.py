@@ -1,5 +1,13 @@
 """Scenarios: section setpoint streams of the three reference robots (pure: no rclpy, no clock).
 
+One scenario drives the wires itself instead: ``calibration`` (goergen_3wire, fish_3segment)
+is the open-loop current sequence of the self-sensing calibration
+(:func:`sma_control.calibration.calibration_currents`: every wire, or pair of a three-wire
+section, in turn at random levels between the pre-heat floor and ``max_current``, with relax
+phases), published on ``current_command`` with no controller running, so that a recorder next
+to it records the bag ``python -m sma_control.calibration --bag`` fits the maps to, on any
+backend (its :attr:`Scenario.currents` is set; its setpoints are empty).
+
 A :class:`Scenario` maps a time ``t`` [s] since its start to a setpoint of every section,
 ``{section_id: (kappa [1/m], phi [rad])}`` -- what the ``setpoint/sections`` topic carries. The
 scenario publisher (:mod:`sma_bringup.scenario_node`) samples it at ``rate`` [Hz], or, for
@@ -46,8 +54,8 @@ from numpy.typing import NDArray
 __all__ = ['Scenario', 'ScenarioError', 'SCENARIOS', 'DEFAULT_SCENARIOS', 'scenario_names',
            'default_scenario', 'make_scenario', 'sample', 'goergen_circle',
            'goergen_point_to_point', 'fish_swimming', 'fish_turning', 'fish_c_start',
-           'tendril_trial', 'tendril_after_run', 'TENDRIL_OBSERVE_TIME', 'beta_to_kappa',
-           'kappa_to_beta', 'FISH_A_TAIL', 'FISH_FREQUENCY']
+           'tendril_trial', 'tendril_after_run', 'calibration_run', 'TENDRIL_OBSERVE_TIME',
+           'beta_to_kappa', 'kappa_to_beta', 'FISH_A_TAIL', 'FISH_FREQUENCY']
 
 #: Sections' setpoint: section id -> (kappa [1/m], phi [rad]).
 Setpoint = dict[str, tuple[float, float]]
@@ -89,6 +97,10 @@ class Scenario:
         One line saying what it shows, with the paper's numbers.
     info : mapping
         The parameters used (for reports).
+    currents : callable or None
+        ``currents(t) -> (n_wires,)`` open-loop current [A] per wire (description order) for
+        scenarios that drive the wires themselves on ``current_command`` (no controller); None
+        for setpoint scenarios.
     """
 
     name: str
@@ -98,6 +110,7 @@ class Scenario:
     rate: float = 50.0
     title: str = ''
     info: Mapping[str, Any] = field(default_factory=dict)
+    currents: Callable[[float], NDArray[np.float64]] | None = None
 
     def at(self, t: float) -> Setpoint:
         """The setpoint at ``t`` [s], clipped to ``[0, duration]``."""
@@ -200,6 +213,52 @@ def goergen_point_to_point(description: Any, *,
     return Scenario('point_to_point', description.id, dwell * len(pts), setpoint, rate,
                     f'{len(pts)} held targets, {dwell:g} s each',
                     {'targets_deg': tuple(targets), 'dwell': dwell})
+
+
+def calibration_run(description: Any, *, duration: float = 60.0, seed: int = 1,
+                    rate: float = 50.0, max_level: float | None = None) -> Scenario:
+    """The self-sensing calibration sequence as open-loop currents (module docstring).
+
+    ``max_level`` [A] is the highest level of the sequence; by default the largest current the
+    driver's overheat guard lets every wire carry indefinitely
+    (:func:`sma_driver.safety.steady_safe_current`, 30 K below the trip): the sequence holds
+    its levels for seconds, and a trip would cut a wire for the rest of the run.
+    """
+    from sma_control.calibration import calibration_currents, preheat_floor
+    from sma_driver.config import driver_defaults, wire_thermal_models
+    from sma_driver.safety import steady_safe_current
+
+    _need(description, bool(_kinds(description) & {'spatial', 'planar'})
+          and 'tendril' not in _kinds(description), 'self-sensing wires', 'calibration')
+    _positive('duration', duration)
+    _positive('rate', rate)
+    if duration < 10.0:
+        raise ScenarioError(f'calibration needs duration >= 10 s, got {duration!r}')
+    dt = 1.0 / rate
+    floor = preheat_floor(description)
+    if max_level is None:
+        defaults = driver_defaults(description)
+        safe = steady_safe_current(wire_thermal_models(description, defaults),
+                                   defaults['ambient_temperature'],
+                                   defaults['max_wire_temperature'])
+        limits = [w.max_current for w in description.wires]
+        max_level = float(np.nanmin(np.fmin(safe, limits)))
+    _positive('max_level', max_level)
+    if max_level <= floor:
+        raise ScenarioError(f'calibration max_level {max_level!r} A must be above the '
+                            f'{floor!r} A floor')
+    profile = calibration_currents(description, duration, dt, int(seed), floor,
+                                   max_level=max_level)
+
+    def currents(t: float) -> NDArray[np.float64]:
+        return profile[min(max(int(t / dt), 0), profile.shape[0] - 1)]
+
+    return Scenario('calibration', description.id, duration, lambda t: {}, rate,
+                    f'open-loop calibration currents, every wire in turn between the '
+                    f'{floor:g} A floor and {max_level:.3f} A',
+                    {'duration': duration, 'seed': seed, 'floor': floor,
+                     'max_level': max_level},
+                    currents=currents)
 
 
 # --- fish_3segment ---------------------------------------------------------------------------
@@ -430,9 +489,10 @@ def _trial(letter: str) -> Callable[..., Scenario]:
 #: Scenarios by robot kind, then name. Kinds: spatial (goergen_3wire), planar (fish_3segment),
 #: tendril (atbr_tendril).
 SCENARIOS: dict[str, dict[str, Callable[..., Scenario]]] = {
-    'spatial': {'circle': goergen_circle, 'point_to_point': goergen_point_to_point},
+    'spatial': {'circle': goergen_circle, 'point_to_point': goergen_point_to_point,
+                'calibration': calibration_run},
     'planar': {'steady_swimming': fish_swimming, 'turning': fish_turning,
-               'c_start': fish_c_start},
+               'c_start': fish_c_start, 'calibration': calibration_run},
     'tendril': {f'trial_{c}': _trial(c) for c in 'abcdef'},
 }
 DEFAULT_SCENARIOS = {'spatial': 'circle', 'planar': 'steady_swimming', 'tendril': 'trial_a'}

@@ -11,7 +11,11 @@ kinematics node offers ``sections`` (it publishes once the strains are finite). 
 optionally starts the recorder (``record``, all contract topics) and the scenario publisher
 (``scenario``), streams every child's output with a
 ``[name]`` prefix, and runs until Ctrl-C (SIGINT/SIGTERM), ``--duration`` seconds, the end of the
-scenario (unless ``--hold``), or a child dying. It then stops the children in this order:
+scenario (unless ``--hold``), or a child dying. A scenario that drives the wires itself
+(``calibration``: open-loop currents on ``current_command``) runs with the driver alone -- no
+controller, no kinematics -- and records ``wire_states``, ``current_command``, the
+simulator's truth and ``/diagnostics``: the bag ``python -m sma_control.calibration --bag``
+fits the self-sensing maps to. It then stops the children in this order:
 scenario, controller (which commands zero current as it exits), kinematics, driver (zero current
 on every channel, hardware closed), recorder (bag finalised), says why, and exits 0 -- or 1 when
 a child died, failed to start, or exited with an error.
@@ -48,6 +52,9 @@ READY_TIMEOUT = 60.0          # s per stage; the machine may be loaded
 #: added when a scenario runs; setpoint/wires has no publisher here).
 CONTRACT_TOPICS = ('wire_states', 'current_command', 'wire_strain', 'sections', 'tip_pose',
                    'backbone', 'markers', 'sim/sections', 'sim/tip_pose', '/diagnostics')
+#: What a scenario that drives the wires itself (no controller, no kinematics) records.
+OPEN_LOOP_TOPICS = ('wire_states', 'current_command', 'sim/sections', 'sim/tip_pose',
+                    'sim/wires', '/diagnostics')
 STOP_ORDER = ('scenario', 'controller', 'kinematics', 'driver', 'record')
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -196,24 +203,31 @@ def run(opts: SimOptions, out: Any = None) -> int:
     try:
         probe = GraphProbe(domain)
         args = node_args(opts.robot, params)
+        open_loop = scenario is not None and scenario.currents is not None
         sup.start(ChildSpec('driver', 'sma_driver', 'driver', args))
-        sup.start(ChildSpec('controller', 'sma_control', 'controller', args))
-        sup.start(ChildSpec('kinematics', 'sma_kinematics', 'kinematics', args))
+        if not open_loop:
+            sup.start(ChildSpec('controller', 'sma_control', 'controller', args))
+            sup.start(ChildSpec('kinematics', 'sma_kinematics', 'kinematics', args))
         wait = opts.ready_timeout
         sup.wait_until(probe.driver_active, wait, 'the driver to become active',
                        probe.spin, stop.is_set)
         sup.wait_until(lambda: probe.counts['wire_states'] > 0, wait, 'wire_states',
                        probe.spin, stop.is_set)
-        sup.wait_until(lambda: probe.counts['wire_strain'] > 0, wait,
-                       'wire_strain from the controller', probe.spin, stop.is_set)
-        sup.wait_until(lambda: probe.publishes('sma_kinematics', 'sections'), wait,
-                       'the kinematics node to offer sections', probe.spin, stop.is_set)
-        sup.say('ready: driver active, controller publishing, kinematics up')
+        if open_loop:
+            sup.say('ready: driver active (open loop: the scenario commands the currents)')
+        else:
+            sup.wait_until(lambda: probe.counts['wire_strain'] > 0, wait,
+                           'wire_strain from the controller', probe.spin, stop.is_set)
+            sup.wait_until(lambda: probe.publishes('sma_kinematics', 'sections'), wait,
+                           'the kinematics node to offer sections', probe.spin, stop.is_set)
+            sup.say('ready: driver active, controller publishing, kinematics up')
+        scenario_topic = 'current_command' if open_loop else 'setpoint/sections'
         if opts.record is not None:
-            topics = list(opts.record_topics or CONTRACT_TOPICS)
-            if scenario is not None and 'setpoint/sections' not in topics \
+            topics = list(opts.record_topics or (OPEN_LOOP_TOPICS if open_loop
+                                                 else CONTRACT_TOPICS))
+            if scenario is not None and scenario_topic not in topics \
                     and opts.record_topics is None:
-                topics.append('setpoint/sections')
+                topics.append(scenario_topic)
             custom = {'robot': description.id,
                       'scenario': scenario.name if scenario is not None else '',
                       **opts.extra_custom_data}
@@ -225,12 +239,13 @@ def run(opts: SimOptions, out: Any = None) -> int:
             # setpoint/sections, so the recorder cannot be 'ready' before it runs) and then
             # waits for the recorder's subscription to setpoint/sections too
             ready = r'\[record\] ready'
-            if scenario is not None and 'setpoint/sections' in topics:
-                ready += r'|\[record\] matched: .* without publishers: /setpoint/sections\s*$'
+            if scenario is not None and scenario_topic in topics:
+                ready += (rf'|\[record\] matched: .* without publishers: /{scenario_topic}'
+                          r'\s*$')
             sup.wait_until(lambda: rec.matches(ready), wait, 'the recorder', probe.spin,
                            stop.is_set)
         if scenario is not None:
-            subscribers = 2 if (opts.record is not None and 'setpoint/sections' in topics) \
+            subscribers = 2 if (opts.record is not None and scenario_topic in topics) \
                 else 1
             sargs = ['--robot', opts.robot, '--scenario', scenario.name,
                      '--min-subscribers', str(subscribers),

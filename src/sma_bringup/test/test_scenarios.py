@@ -26,8 +26,8 @@ def test_defaults_per_robot():
     assert default_scenario(FISH) == 'steady_swimming'
     assert default_scenario(ATBR) == 'trial_a'
     assert set(scenario_names(ATBR)) == {f'trial_{c}' for c in 'abcdef'}
-    assert set(scenario_names(FISH)) == {'steady_swimming', 'turning', 'c_start'}
-    assert set(scenario_names(GOERGEN)) == {'circle', 'point_to_point'}
+    assert set(scenario_names(FISH)) == {'steady_swimming', 'turning', 'c_start', 'calibration'}
+    assert set(scenario_names(GOERGEN)) == {'circle', 'point_to_point', 'calibration'}
 
 
 def test_unknown_scenario_and_wrong_robot_raise_with_the_value():
@@ -195,3 +195,22 @@ def test_sample_shape_and_clipping():
     assert arr.shape == (3, 3, 2)
     np.testing.assert_array_equal(arr[0], arr[1])
     np.testing.assert_array_equal(arr[2], sample(sc, [sc.duration])[0])
+
+
+def test_calibration_scenario_is_the_calibration_sequence_as_currents():
+    from sma_bringup.scenarios import make_scenario
+    from sma_control.calibration import calibration_currents, preheat_floor
+    for robot in ('goergen_3wire', 'fish_3segment'):
+        d = load_robot(robot)
+        sc = make_scenario(d, 'calibration', duration=20.0, seed=3)
+        top = sc.info['max_level']
+        assert 0.3 < top < min(w.max_current for w in d.wires)     # below the guard's trip
+        profile = calibration_currents(d, 20.0, 0.02, 3, preheat_floor(d), max_level=top)
+        assert sc.currents is not None and sc.rate == 50.0 and sc.at(1.0) == {}
+        for k in (0, 10, 333, profile.shape[0] - 1):
+            np.testing.assert_array_equal(sc.currents(0.02 * k + 1e-6), profile[k])
+        np.testing.assert_array_equal(sc.currents(1e3), profile[-1])
+    with pytest.raises(ScenarioError, match='calibration'):
+        make_scenario(load_robot('atbr_tendril'), 'calibration')
+    with pytest.raises(ScenarioError, match='duration >= 10 s'):
+        make_scenario(load_robot('goergen_3wire'), 'calibration', duration=5.0)

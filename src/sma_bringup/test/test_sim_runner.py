@@ -154,3 +154,58 @@ def test_record_writes_a_readable_bag_of_the_contract_topics(ros_graph, tmp_path
     assert list(msgs[0].name) == ['s1/kappa', 's1/phi']
     assert len(msgs) >= 100                                     # 2.5 s at 50 Hz, from t = 0
     assert msgs[0].position[0] == pytest.approx(0.0, abs=0.1)   # ramp starts straight
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(300)
+def test_calibration_scenario_records_a_bag_the_calibration_fits(ros_graph, tmp_path):
+    """``sim --scenario calibration --record``: the driver alone under the open-loop
+    calibration currents; the bag holds wire_states, the commands and the truth, and
+    ``python -m sma_control.calibration --bag`` fits maps to it whose evaluation, on the last
+    30 % of the bag, is finite and about as good as the simulator path's."""
+    import json
+    import sys
+
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    from sma_kinematics.robot_description import load_robot
+
+    from sma_bringup.scenarios import make_scenario
+    from sma_bringup.sim import OPEN_LOOP_TOPICS
+
+    bag = tmp_path / 'calib'
+    proc = ros_graph.start('sma_bringup', 'sim', '--robot', 'goergen_3wire', '--scenario',
+                           'calibration', '--set', 'duration=24', '--record', str(bag))
+    code = proc.popen.wait(timeout=200)
+    out = proc.output()
+    assert code == 0, out[-4000:]
+    assert "stopped: scenario 'calibration' finished" in out
+    assert '[controller]' not in out and '[kinematics]' not in out
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+        conn = [c for c in reader.connections if c.topic == '/current_command']
+        commands = np.array([reader.deserialize(d, c.msgtype).data
+                             for c, _, d in reader.messages(conn)])
+    for name in OPEN_LOOP_TOPICS:
+        topic = name if name.startswith('/') else '/' + name
+        assert topics.get(topic, 0) > 0, (topic, topics)
+    # the commands are the calibration sequence at 50 Hz (and a zero at the end)
+    sc = make_scenario(load_robot('goergen_3wire'), 'calibration', duration=24.0)
+    profile = np.array([sc.currents(0.02 * k + 1e-6) for k in range(1200)])
+    assert commands.shape[0] >= 0.9 * profile.shape[0]
+    assert np.all(commands[-1] == 0.0)
+    sent = commands[:-1]
+    assert np.all(np.min(np.abs(sent[:, None, :] - profile[None, ::5, :]).max(axis=2), axis=1)
+                  < 0.05)
+    fit = subprocess.run([sys.executable, '-m', 'sma_control.calibration', '--robot',
+                          'goergen_3wire', '--bag', str(bag), '--output',
+                          str(tmp_path / 'maps.yaml'), '--kind', 'table', '--json'],
+                         capture_output=True, text=True, timeout=300)
+    assert fit.returncode == 0, fit.stderr
+    row = json.loads(fit.stdout)['table']['table']
+    print(f"calibration scenario bag: strain rms {row['strain_rms']:.2e}, bending rms "
+          f"{row['bending_rms_deg']:.2f} deg")
+    assert np.isfinite(row['strain_rms']) and row['strain_rms'] < 0.01
+    assert np.isfinite(row['bending_rms_deg']) and row['bending_rms_deg'] < 10.0
+    assert 'tripped' not in out                 # the sequence stays below the guard's trip

@@ -336,6 +336,23 @@ class ThermalGuard:
         return np.flatnonzero(self.tripped).tolist()
 
 
+def steady_safe_current(models: Sequence[WireThermal], ambient_temperature: float,
+                        max_temperature: float, margin: float = RESET_MARGIN,
+                        resistance_factor: float = 1.25) -> NDArray[np.float64]:
+    """Per wire, the largest current [A] the overheat guard lets flow indefinitely: its
+    steady estimate T_amb + I² R / G stays ``margin`` [K] below ``max_temperature``, with R the
+    nominal resistance times ``resistance_factor`` (a hot or contracted wire reads more than
+    the nominal) and T_amb the guard's ambient (never below :data:`AMBIENT_FLOOR`). NaN for a
+    wire without a thermal model (a tendril zone: its on-time budget guards it instead)."""
+    ambient = max(float(ambient_temperature), AMBIENT_FLOOR)
+    rise = max(float(max_temperature) - margin - ambient, 0.0)
+    out = np.full(len(models), np.nan)
+    for k, m in enumerate(models):
+        if math.isfinite(m.heat_capacity) and m.nominal_resistance > 0.0:
+            out[k] = math.sqrt(rise * m.conductance / (resistance_factor * m.nominal_resistance))
+    return out
+
+
 @dataclass(frozen=True)
 class SafetyState:
     """A snapshot of the supervisor for diagnostics."""

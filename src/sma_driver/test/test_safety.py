@@ -15,7 +15,7 @@ from sma_driver.config import (COMMAND_TIMEOUT_CEILING, DriverConfig, WireTherma
 from sma_driver.errors import CommandRejected, DriverConfigError
 from sma_driver.safety import (AMBIENT_FLOOR, ON_MARGIN, RESET_MARGIN, EStopLatch,
                                SafetySupervisor, ThermalGuard, Watchdog, check_relay_topology,
-                               clamp, validate_command)
+                               clamp, steady_safe_current, validate_command)
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import load_robot, parse_robot_description
 
@@ -325,6 +325,27 @@ def test_estimate_runs_hotter_than_the_simulated_wire(goergen):
                 if value > 473.15:
                     crossed.setdefault(name, k)
     assert crossed['estimate'] < crossed['truth'] - 300      # by more than 0.3 s
+
+
+def test_steady_safe_current_holds_below_the_limit_on_the_simulator(goergen):
+    """10 s at the steady safe current on a simulated goergen wire: no trip, and the guard's
+    estimate ends more than 20 K below the limit (its own 30 K margin less what the measured
+    resistance reads above 1.25 x nominal)."""
+    from sma_sim_hw.robot_sim import RobotSim
+    models = wire_thermal_models(goergen, driver_defaults(goergen))
+    safe = steady_safe_current(models, 293.15, 473.15)
+    assert np.all((0.3 < safe) & (safe < 0.6)), safe
+    sim = RobotSim(goergen, seed=0)
+    guard = ThermalGuard(models, 293.15, 473.15)
+    current = np.array([safe[0], 0.02, 0.02])
+    for k in range(10000):
+        sim.step(current, 1e-3)
+        if k % 5 == 4:
+            m = sim.measure()
+            assert guard.update(m.current, m.resistance, 5e-3) == []
+    assert 473.15 - 30.0 - 15.0 < guard.temperature[0] < 473.15 - 20.0
+    assert math.isnan(steady_safe_current(wire_thermal_models(load_robot('atbr_tendril')),
+                                          293.15, 473.15)[0])
 
 
 def test_reset_temperature_never_below_ambient():
