@@ -313,19 +313,30 @@ def test_tendril_on_time_budget_survives_gaps_and_resets(ros_graph, probe):
     off = [0.0] * 15
     t0 = time.monotonic()
     resets = refused = 0
+
+    def held_off() -> bool:
+        # the zone's current has been 0 for the last 0.1 s of truth: longer than a 15 ms gap
+        rows = [r for r in truth.rows if r[0] > t0]
+        return bool(rows) and rows[-1][0] - t0 > 1.0 and all(
+            r[2][0] == 0.0 for r in rows if r[0] >= rows[-1][0] - 0.1) and len(
+            [r for r in rows if r[0] >= rows[-1][0] - 0.1]) >= 3
+
     while time.monotonic() - t0 < 10.0:
         t = time.monotonic() - t0
         gap = (t % 2.5) > 2.5 - 0.015
         probe.pub_command.publish(Float64MultiArray(data=off if gap else on))
-        if truth.rows and truth.rows[-1][0] > t0 and truth.rows[-1][2][0] == 0.0 \
-                and not gap and t > 1.0 and resets < 16:
+        if resets < 16 and held_off():
             resets += 1
             refused += not probe.trigger('/sma_driver/reset').success
         ros_graph.spin_for(0.004)
     rows = truth.since(t0)
     dt = np.diff([r[0] for r in rows])
     on_time = float(np.sum(dt[np.array([r[2][0] > 0.5 for r in rows[:-1]])]))
-    first_off = next(r[0] - t0 for r in rows if r[0] - t0 > 0.5 and r[2][0] == 0.0)
+    # the trip: the first zero of the zone that lasts (the 15 ms gaps are zeros too)
+    times = np.array([r[0] - t0 for r in rows])
+    zero = np.array([r[2][0] == 0.0 for r in rows])
+    first_off = next(times[k] for k in range(len(rows)) if times[k] > 0.5 and zero[k]
+                     and zero[(times >= times[k]) & (times <= times[k] + 0.2)].all())
     print(f'tendril budget: on {on_time:.2f} s of 10 s, tripped at {first_off:.2f} s, '
           f'{resets} resets ({refused} refused)')
     assert 2.9 < first_off < 3.6

@@ -33,6 +33,7 @@ PROG = 'play'
 #: under way; messages published before it completes are not delivered to volatile readers.
 MATCH_SETTLE = 0.25
 MAX_TIMING_SAMPLES = 2_000_000
+ACK_WAIT = 2.0              # s, longest wait at the end for reliable subscribers' acks
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -218,6 +219,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.delay:
             stop.wait(args.delay)
         code = _play(args, reader, wanted, start, publishers, clock_pub, Clock, stop)
+        # a reliable subscriber gets the last messages too: wait (bounded) for its
+        # acknowledgements before the publishers go (exiting at once lost the last one)
+        from rclpy.duration import Duration
+        deadline = time.monotonic() + ACK_WAIT
+        for pub in publishers.values():
+            left = max(deadline - time.monotonic(), 0.0)
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
     except BagError as exc:
         print(f'\n{PROG}: error: {_one_line(exc)}', file=sys.stderr)
         code = 2
