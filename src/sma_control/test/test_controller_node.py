@@ -585,28 +585,6 @@ def test_ctrl_c_exits_0_and_commands_zero(ros_graph, calibrations):
 
 
 # -- in-process node: the callbacks the subscriptions call, fed directly ------------------------
-@pytest.fixture
-def node_factory(ros_graph):
-    """ControllerNode instances in a Context of their own on the graph's domain (loopback)."""
-    import rclpy
-    from rclpy.parameter import Parameter
-    from sma_control.controller_node import ControllerNode
-
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_graph.domain_id)
-    made = []
-
-    def make(**params: Any) -> Any:
-        node = ControllerNode(context=ctx, parameter_overrides=[
-            Parameter(k, value=v) for k, v in params.items()])
-        made.append(node)
-        return node
-    yield make
-    for node in made:
-        node.destroy_node()
-    ctx.try_shutdown()
-
-
 def _sample(stamp: float, resistance: list[float], current: list[float],
             names: tuple[str, ...] = ('w1', 'w2', 'w3')) -> Any:
     from sensor_msgs.msg import JointState
