@@ -164,7 +164,9 @@ def test_clamp_and_max_current_can_only_lower(ros_graph):
 @pytest.mark.graph
 @pytest.mark.timeout(60)
 def test_bad_commands_rejected_whole_and_counted(ros_graph):
-    proc = start(ros_graph)
+    # the longest watchdog: the valid command must stay in force while the bad ones arrive
+    # (with the default 0.5 s a loaded machine measured past it)
+    proc = start(ros_graph, command_timeout=2.0)
     probe = Probe(ros_graph)
     probe.wait_states()
     probe.hold([0.25, 0.0, 0.0], 0.3)
@@ -234,7 +236,9 @@ def test_enable_false_stops_commanded_current(ros_graph):
 @pytest.mark.graph
 @pytest.mark.timeout(60)
 def test_relay_limit_atbr_tendril_rejects_two_zones(ros_graph):
-    proc = start(ros_graph, robot='atbr_tendril')
+    # the longest watchdog: the one-zone command stays in force while the two-zone ones are
+    # refused (with the default 0.5 s a loaded machine measured past it)
+    proc = start(ros_graph, robot='atbr_tendril', command_timeout=2.0)
     probe = Probe(ros_graph)
     probe.wait_states()
     one = [0.0] * 15
