@@ -79,6 +79,12 @@ class Observer:
         node.create_subscription(JointState, 'sim/sections', self._on, QoSProfile(
             depth=200, reliability=ReliabilityPolicy.RELIABLE))
         self.pub = node.create_publisher(JointState, 'setpoint/sections', 10)
+        from std_msgs.msg import Float64MultiArray
+        self.commands = 0       # current_command messages seen: the controller is running
+        node.create_subscription(Float64MultiArray, 'current_command', self._on_command, 10)
+
+    def _on_command(self, msg: Any) -> None:
+        self.commands += 1
 
     def _on(self, msg: Any) -> None:
         self.rows.append((time.monotonic(), np.asarray(msg.position).reshape(-1, 3)))
@@ -126,9 +132,12 @@ def run_case(args: argparse.Namespace, delay: float, section: str | None,
     obs = Observer(node, list(d.section_ids))
     try:
         t_wait = time.monotonic()
-        while len(obs.rows) < 20 and time.monotonic() - t_wait < 30.0:
+        # the controller runs (its commands arrive; it takes seconds to start) and the truth
+        # flows; judged from the first setpoint the controller can receive
+        while (len(obs.rows) < 20 or obs.commands < 20) and time.monotonic() - t_wait < 60.0:
             ex.spin_once(timeout_sec=0.05)
-        time.sleep(1.0)            # the controller's first samples
+        if obs.commands < 20:
+            raise RuntimeError('the controller published no current_command within 60 s')
         if args.circle:
             seconds = RUN_IN + 1.0 / CIRCLE_FREQUENCY
         else:

@@ -1,7 +1,7 @@
 """The fish's pair law in-process: β steps with a delayed command and a mismatched simulator.
 
 ``python benchmarks/bench_pair_law.py [--angles 10 20] [--delays 0 0.03 0.05]
-[--resend 20] [--mismatch] [--section s1] [--seconds 6] [--set key=value ...]``
+[--resend 20] [--physics-rate 1000] [--mismatch] [--section s1] [--seconds 6] [--set key=value ...]``
 
 A mechanism check, not the product's figure (that is ``bench_loop_graph.py``, the executables
 over DDS): :class:`~sma_control.loop.ControlLoop` and :class:`~sma_sim_hw.robot_sim.RobotSim`
@@ -103,11 +103,12 @@ def _overrides(pairs: list[str], base: LoopConfig) -> dict[str, Any]:
 
 def step_case(robot: Any, sim_description: Any, config: LoopConfig, section: str,
               beta_deg: float, delay: float, seconds: float, seed: int = 5,
-              resend: float = 0.0) -> tuple[float, float, float]:
+              resend: float = 0.0, substeps: int = 1) -> tuple[float, float, float]:
     """Settle [s], mean error over the last second [deg], p-p over the last 3 s [deg].
 
     ``resend`` [Hz]: the setpoint is set again at this rate, as a held setpoint arrives in the
-    graph (0: once)."""
+    graph (0: once). ``substeps``: physics steps per control period (the driver's sim backend
+    steps its physics at 1 kHz, 5 per sample at 200 Hz)."""
     dt = 1.0 / RATE
     loop = ControlLoop(robot, config)
     sim = RobotSim(sim_description, seed=seed)
@@ -124,7 +125,9 @@ def step_case(robot: Any, sim_description: Any, config: LoopConfig, section: str
                                         for sid in robot.section_ids})
         m = sim.measure()
         queue.append(loop.update(m.resistance, m.current, dt, sim.time).currents)
-        sim.step(queue.popleft(), dt)
+        applied = queue.popleft()
+        for _ in range(substeps):
+            sim.step(applied, dt / substeps)
         beta[k] = math.degrees(sim.truth().arcs[i].kappa * length / 2.0)
     t = dt * np.arange(1, beta.size + 1)
     outside = np.flatnonzero(np.abs(beta - beta_deg) > BAND)
@@ -142,6 +145,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument('--seconds', type=float, default=6.0)
     p.add_argument('--resend', type=float, default=0.0,
                    help='re-send the setpoints (all sections) at this rate [Hz], as the graph')
+    p.add_argument('--physics-rate', type=float, default=1000.0,
+                   help='physics steps per second [Hz], as the driver sim backend (1000)')
     p.add_argument('--mismatch', action='store_true', help='the model-mismatch table')
     p.add_argument('--set', nargs='*', default=[], metavar='KEY=VALUE',
                    help='control: overrides for the controller')
@@ -159,7 +164,8 @@ def main(argv: list[str] | None = None) -> None:
         for beta in args.angles:
             for delay in args.delays:
                 s, e, pp = step_case(robot, sim_description, config, args.section, beta, delay,
-                                     args.seconds, resend=args.resend)
+                                     args.seconds, resend=args.resend,
+                                     substeps=max(1, int(round(args.physics_rate / RATE))))
                 cells.append(f'{beta:.0f}deg/{delay * 1e3:.0f}ms {s:4.2f} {e:+5.2f} {pp:4.2f}')
         print(f'{name:20s} ' + ' | '.join(cells), flush=True)
 
