@@ -1043,11 +1043,14 @@ class ControlLoop:
         """Section arcs from the self-sensed strains (None for a section with a NaN wire)."""
         from sma_kinematics.mappings import arcs_from_strains
 
-        filled = np.where(np.isfinite(eps), eps, self._prestrain)
-        try:
-            arcs: list[Arc | None] = list(arcs_from_strains(self.description, filled))
-        except ValueError:
-            arcs = [None] * len(self.section_ids)
+        arcs: list[Arc | None] = [None] * len(self.section_ids)
+        if not all(self._is_pair):
+            # the pairs' arcs come from their bending below; the others from the strains
+            filled = np.where(np.isfinite(eps), eps, self._prestrain)
+            try:
+                arcs = list(arcs_from_strains(self.description, filled))
+            except ValueError:
+                pass
         for i, idx in enumerate(self._wires_of):
             if not np.all(np.isfinite(eps[idx])):
                 arcs[i] = None

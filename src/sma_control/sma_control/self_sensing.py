@@ -28,6 +28,7 @@ setpoints for section targets are strains mapped back to resistances with :meth:
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -59,6 +60,14 @@ def hat_weights(x: NDArray[np.float64], knots: NDArray[np.float64]) -> NDArray[n
     w[rows, j] = 1.0 - frac
     w[rows, j + 1] += frac
     return w
+
+
+def _segment(knots: list[float], x: float) -> tuple[int, float]:
+    """Interval index and fraction of ``x`` on increasing ``knots`` (clamped), as
+    :func:`hat_weights` for one point."""
+    x = min(max(x, knots[0]), knots[-1])
+    j = min(max(bisect_right(knots, x) - 1, 0), len(knots) - 2)
+    return j, (x - knots[j]) / (knots[j + 1] - knots[j])
 
 
 def heat_state(resistance: ArrayLike, current: ArrayLike, dt: float, time_constant: float
@@ -184,6 +193,12 @@ class WireMap:
         ``heat`` [W]: the heat state of a ``thermal`` map (default: the steady one, I²R).
         """
         r = np.asarray(resistance, dtype=float)
+        if r.ndim == 0 and self.kind in ('table', 'linear', 'thermal') \
+                and np.ndim(current) == 0 and (heat is None or np.ndim(heat) == 0):
+            # one sample (the control loop's case): the same interpolation without the
+            # array machinery, ~20x cheaper per call
+            return np.array(self._scalar_strain(float(r), float(current),
+                                                None if heat is None else float(heat)))
         if self.kind == 'thermal':
             h = (np.asarray(current, dtype=float) ** 2 * r if heat is None
                  else np.asarray(heat, dtype=float))
@@ -206,6 +221,47 @@ class WireMap:
             out = np.where(driven, out, f @ np.asarray(self.cooling))
         out = np.clip(out, self.strain_range[0], self.strain_range[1])
         return out.reshape(r.shape)
+
+    def _scalar_strain(self, resistance: float, current: float, heat: float | None = None
+                       ) -> float:
+        """:meth:`strain` of one sample of a ``table``, ``linear`` or ``thermal`` map [1]
+        (plain floats)."""
+        if self.kind == 'thermal':
+            h = current * current * resistance if heat is None else heat
+            if math.isnan(h) or math.isnan(resistance):
+                return math.nan
+            knots = self.__dict__.get('_knots')
+            if knots is None:
+                knots = (list(self.r_knots), list(self.coefficients))
+                object.__setattr__(self, '_knots', knots)      # a cache, not a field
+            j, f = _segment(knots[0], h)
+            rise = (1.0 - f) * knots[1][j] + f * knots[1][j + 1]
+            ratio = resistance / (self.r_ref * (1.0 + rise))
+            return (1.0 + self.prestrain) * math.sqrt(ratio) - 1.0 if ratio >= 0.0 else math.nan
+        x = (resistance - self.r_ref) / self.r_scale
+        if math.isnan(x):
+            return math.nan
+        lo, hi = self.strain_range
+        if self.kind == 'linear':
+            c0, c1 = self.coefficients
+            return min(max(c0 + c1 * x, lo), hi)
+        grid = self.__dict__.get('_grid')
+        if grid is None:
+            n_i = len(self.i_knots)
+            coef = self.coefficients
+            grid = (list(self.r_knots), list(self.i_knots),
+                    [list(coef[k * n_i:(k + 1) * n_i]) for k in range(len(self.r_knots))])
+            object.__setattr__(self, '_grid', grid)      # a cache, not a field
+        r_knots, i_knots, table = grid
+        i = abs(current) / self.i_scale
+        if math.isnan(i):
+            return math.nan
+        jr, fr = _segment(r_knots, x)
+        ji, fi = _segment(i_knots, i)
+        row0, row1 = table[jr], table[jr + 1]
+        value = ((1.0 - fr) * ((1.0 - fi) * row0[ji] + fi * row0[ji + 1])
+                 + fr * ((1.0 - fi) * row1[ji] + fi * row1[ji + 1]))
+        return min(max(value, lo), hi)
 
     def resistance(self, strain: float, current: float = 0.0, heating: bool = True) -> float:
         """Inverse: the resistance [Ω] that reads as ``strain`` (bisection over a wide range).

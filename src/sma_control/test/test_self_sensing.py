@@ -108,3 +108,32 @@ def test_bad_map_entries_raise():
         WireMap('w', 'linear', 12.0, 1.0, (1.0,))
     with pytest.raises(CalibrationError, match="'spline'"):
         WireMap('w', 'spline', 12.0, 1.0, (1.0, 2.0))
+
+
+@pytest.mark.parametrize('robot', ['fish_3segment', 'goergen_3wire'])
+def test_one_sample_reads_as_the_array_path(robot):
+    """A map evaluated at one (R, I[, heat]) sample (the control loop's plain-float path)
+    gives the array path's value to 1e-12 for every shipped map of the table, linear and
+    thermal kinds: inside and 30 % beyond the calibrated resistance range, at currents from
+    -0.1 to 0.7 A (|I| is read), and NaN for a NaN resistance."""
+    from sma_control.loop import calibration_path
+    d = load_robot(robot)
+    sensing = SelfSensing.from_yaml(calibration_path(f'{robot}.yaml'), d)
+    maps = [m for group in (sensing.maps, sensing.bending_maps, sensing.heating_currents,
+                            sensing.cooling_currents) for m in group.values()]
+    rng = np.random.default_rng(7)
+    kinds = set()
+    for m in maps:
+        kinds.add(m.kind)
+        lo, hi = (m.r_range if math.isfinite(m.r_range[0]) else
+                  (m.r_ref - 3.0 * m.r_scale, m.r_ref + 3.0 * m.r_scale))
+        span = hi - lo
+        r = rng.uniform(lo - 0.3 * span, hi + 0.3 * span, 200)
+        i = rng.uniform(-0.1, 0.7, 200)
+        heat = rng.uniform(0.0, 3.0, 200) if m.kind == 'thermal' else None
+        array = m.strain(r, i, heat=heat)
+        one = [float(m.strain(r[k], i[k], heat=None if heat is None else heat[k]))
+               for k in range(r.size)]
+        assert np.allclose(one, array, rtol=0.0, atol=1e-12, equal_nan=True), m.wire
+        assert math.isnan(float(m.strain(math.nan, 0.2)))
+    assert kinds <= {'table', 'linear', 'thermal'} and kinds, kinds
