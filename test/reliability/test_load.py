@@ -188,8 +188,14 @@ def test_recorder_killed_or_interrupted_leaves_a_readable_bag(ros_graph, probe, 
     seen = np.array([m[1] for m in probe.states if t_ready + 0.2 <= m[0] <= t_sig - 0.8])
     assert stamps.size > 100, stamps.size
     assert np.all(np.diff(stamps) > 0), 'bag stamps out of order'
-    # an unbroken prefix: no gap between consecutive samples beyond a few periods
-    assert np.diff(stamps).max() < 20.0 / NOMINAL, np.diff(stamps).max()
+    # an unbroken prefix: a gap between consecutive samples beyond a few periods is one the
+    # driver made (a stall of the driver on a loaded machine), not samples the recorder lost
+    published = np.array([m[1] for m in probe.states])
+    for a, b in zip(stamps[:-1], stamps[1:]):
+        if b - a >= 20.0 / NOMINAL:
+            inside = published[(published > a + 1e-6) & (published < b - 1e-6)]
+            assert inside.size == 0, (f'bag gap of {b - a:.3f} s misses {inside.size} samples '
+                                      f'the driver published')
     # everything the probe saw after the ready line and well before the signal is in the bag
     missing = np.setdiff1d(np.round(seen, 6), np.round(stamps, 6))
     assert missing.size == 0, f'{missing.size} of {seen.size} samples missing'

@@ -53,8 +53,12 @@ def test_controller_killed_watchdog_zeroes_then_new_controller_resumes(ros_graph
     ctl.kill()
     t_kill = time.monotonic()
     ros_graph.spin_for(TIMEOUT + SLACK)
-    late = probe.since(t_kill + TIMEOUT + SLACK - 0.15)
-    assert late, 'no wire_states after the controller died'
+    # the driver keeps publishing: samples arrive after the watchdog's time (waited for, so
+    # that a scheduling stall of this test process at that moment is not taken for silence)
+    after = t_kill + TIMEOUT + SLACK - 0.15
+    probe.wait_for(lambda: len(probe.since(after)) >= 10, timeout=5.0,
+                   message='wire_states after the controller died')
+    late = probe.since(after)
     np.testing.assert_allclose(np.mean([m[3] for m in late], axis=0), [SENSING] * 3,
                                atol=ATOL)
     zeroed = [m[0] for m in probe.since(t_kill) if m[3][0] <= SENSING + ATOL]
