@@ -365,6 +365,7 @@ class ControlLoop:
             pair = sec.planar and len(idx) == 2 and len(plus) == 1 and len(minus) == 1
             self._is_pair.append(pair)
             self._pair_wires.append((plus[0], minus[0]) if pair else None)
+        self._all_pairs = all(self._is_pair)
         lc = self.config
         # a pair leads its bending [rad] (low-passed rate, steps excluded); a three-wire section
         # its wire strain targets (the last interval's rate, clipped to lead_limit on use)
@@ -1044,7 +1045,7 @@ class ControlLoop:
         from sma_kinematics.mappings import arcs_from_strains
 
         arcs: list[Arc | None] = [None] * len(self.section_ids)
-        if not all(self._is_pair):
+        if not self._all_pairs:
             # the pairs' arcs come from their bending below; the others from the strains
             filled = np.where(np.isfinite(eps), eps, self._prestrain)
             try:

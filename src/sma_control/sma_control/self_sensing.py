@@ -184,6 +184,12 @@ class WireMap:
         if not (self.r_scale > 0.0 and self.i_scale > 0.0):
             raise CalibrationError(f'wire {self.wire!r}: scales must be > 0, got '
                                    f'{self.r_scale!r}, {self.i_scale!r}')
+        # plain-float knots and coefficients of the one-sample path (a cache, not a field)
+        coef = list(self.coefficients)
+        n_i = len(self.i_knots)
+        rows = ([coef[k * n_i:(k + 1) * n_i] for k in range(len(self.r_knots))]
+                if self.kind == 'table' else coef)
+        object.__setattr__(self, '_knots', (list(self.r_knots), list(self.i_knots), rows))
 
     def strain(self, resistance: ArrayLike, current: ArrayLike = 0.0,
                heating: ArrayLike = True, heat: ArrayLike | None = None
@@ -230,12 +236,9 @@ class WireMap:
             h = current * current * resistance if heat is None else heat
             if math.isnan(h) or math.isnan(resistance):
                 return math.nan
-            knots = self.__dict__.get('_knots')
-            if knots is None:
-                knots = (list(self.r_knots), list(self.coefficients))
-                object.__setattr__(self, '_knots', knots)      # a cache, not a field
-            j, f = _segment(knots[0], h)
-            rise = (1.0 - f) * knots[1][j] + f * knots[1][j + 1]
+            heat_knots, _, rises = self._knots
+            j, f = _segment(heat_knots, h)
+            rise = (1.0 - f) * rises[j] + f * rises[j + 1]
             ratio = resistance / (self.r_ref * (1.0 + rise))
             return (1.0 + self.prestrain) * math.sqrt(ratio) - 1.0 if ratio >= 0.0 else math.nan
         x = (resistance - self.r_ref) / self.r_scale
@@ -245,14 +248,7 @@ class WireMap:
         if self.kind == 'linear':
             c0, c1 = self.coefficients
             return min(max(c0 + c1 * x, lo), hi)
-        grid = self.__dict__.get('_grid')
-        if grid is None:
-            n_i = len(self.i_knots)
-            coef = self.coefficients
-            grid = (list(self.r_knots), list(self.i_knots),
-                    [list(coef[k * n_i:(k + 1) * n_i]) for k in range(len(self.r_knots))])
-            object.__setattr__(self, '_grid', grid)      # a cache, not a field
-        r_knots, i_knots, table = grid
+        r_knots, i_knots, table = self._knots
         i = abs(current) / self.i_scale
         if math.isnan(i):
             return math.nan
