@@ -1,7 +1,7 @@
 """The fish's pair law in-process: β steps with a delayed command and a mismatched simulator.
 
 ``python benchmarks/bench_pair_law.py [--angles 10 20] [--delays 0 0.03 0.05] [--resend 20]
-[--physics-rate 1000] [--mismatch] [--section s1] [--seconds 6] [--set key=value ...]``
+[--jitter 0] [--physics-rate 1000] [--mismatch] [--section s1] [--seconds 6] [--set key=value ...]``
 
 A mechanism check, not the product's figure (that is ``bench_loop_graph.py``, the executables
 over DDS): :class:`~sma_control.loop.ControlLoop` and :class:`~sma_sim_hw.robot_sim.RobotSim`
@@ -103,12 +103,15 @@ def _overrides(pairs: list[str], base: LoopConfig) -> dict[str, Any]:
 
 def step_case(robot: Any, sim_description: Any, config: LoopConfig, section: str,
               beta_deg: float, delay: float, seconds: float, seed: int = 5,
-              resend: float = 0.0, substeps: int = 1) -> tuple[float, float, float]:
+              resend: float = 0.0, substeps: int = 1, jitter: float = 0.0
+              ) -> tuple[float, float, float]:
     """Settle [s], mean error over the last second [deg], p-p over the last 3 s [deg].
 
     ``resend`` [Hz]: the setpoint is set again at this rate, as a held setpoint arrives in the
     graph (0: once). ``substeps``: physics steps per control period (the driver's sim backend
-    steps its physics at 1 kHz, 5 per sample at 200 Hz)."""
+    steps its physics at 1 kHz, 5 per sample at 200 Hz). ``jitter`` [s]: each command reaches
+    the wires later by a further uniform draw from [0, jitter], order kept (as
+    :class:`sma_sim_hw.link.LinkModel`)."""
     dt = 1.0 / RATE
     loop = ControlLoop(robot, config)
     sim = RobotSim(sim_description, seed=seed)
@@ -117,16 +120,21 @@ def step_case(robot: Any, sim_description: Any, config: LoopConfig, section: str
     kappa = 2.0 * math.radians(beta_deg) / length
     loop.set_section_setpoint(section, kappa)
     every = int(round(RATE / resend)) if resend > 0.0 else 0
-    queue = collections.deque([np.zeros(len(robot.wire_ids))] * int(round(delay * RATE)))
+    rng = np.random.default_rng(seed)
+    queue: collections.deque = collections.deque()
+    applied = np.zeros(len(robot.wire_ids))
+    due = 0.0
     beta = np.empty(int(seconds * RATE))
     for k in range(beta.size):
         if every and k % every == 0:
             loop.set_section_setpoints({sid: (kappa if sid == section else 0.0, 0.0)
                                         for sid in robot.section_ids})
         m = sim.measure()
-        queue.append(loop.update(m.resistance, m.current, dt, sim.time).currents)
-        applied = queue.popleft()
+        due = max(due, sim.time + delay + jitter * rng.random())
+        queue.append((due, loop.update(m.resistance, m.current, dt, sim.time).currents))
         for _ in range(substeps):
+            while queue and queue[0][0] <= sim.time + 1e-9:
+                applied = queue.popleft()[1]
             sim.step(applied, dt / substeps)
         beta[k] = math.degrees(sim.truth().arcs[i].kappa * length / 2.0)
     t = dt * np.arange(1, beta.size + 1)
@@ -141,6 +149,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument('--angles', nargs='+', type=float, default=[10.0, 20.0], help='beta [deg]')
     p.add_argument('--delays', nargs='+', type=float, default=[0.0, 0.03, 0.05],
                    help='command delay [s]')
+    p.add_argument('--jitter', type=float, default=0.0,
+                   help='further command delay, uniform in [0, jitter] [s]')
     p.add_argument('--section', default='s1')
     p.add_argument('--seconds', type=float, default=6.0)
     p.add_argument('--resend', type=float, default=0.0,
@@ -165,7 +175,8 @@ def main(argv: list[str] | None = None) -> None:
             for delay in args.delays:
                 s, e, pp = step_case(robot, sim_description, config, args.section, beta, delay,
                                      args.seconds, resend=args.resend,
-                                     substeps=max(1, int(round(args.physics_rate / RATE))))
+                                     substeps=max(1, int(round(args.physics_rate / RATE))),
+                                     jitter=args.jitter)
                 cells.append(f'{beta:.0f}deg/{delay * 1e3:.0f}ms {s:4.2f} {e:+5.2f} {pp:4.2f}')
         print(f'{name:20s} ' + ' | '.join(cells), flush=True)
 

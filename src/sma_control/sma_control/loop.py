@@ -44,6 +44,7 @@ from .errors import CalibrationError, ControlConfigError, SetpointError
 from .feedforward import FeedForwardConfig, TendrilModel
 from .lead import SetpointLead
 from .measurement import MeasurementLimits, check_sample, describe_faults
+from .pair_law import SteadyTable, ThermalPairConfig, ThermalPairLaw
 from .pid import Pid, PidConfig
 from .preheat import PreheatConfig, WirePreheater
 from .self_sensing import PairBending, SelfSensing
@@ -52,6 +53,7 @@ from .types import Activation, LoopOutput, LoopState, WireMode
 __all__ = ['LoopConfig', 'ControlLoop', 'SetpointResult', 'calibration_path']
 
 REST_SAMPLES = 20   # cold readings averaged into a wire's rest resistance
+COLD_WAIT = 0.3     # s a wire to be driven stays at the floor for its cold readings, at most
 
 
 class SetpointResult(NamedTuple):
@@ -149,6 +151,18 @@ class LoopConfig:
     lead_limit : float
         Largest strain [1] the lead may add to a three-wire section's wire target (a setpoint
         step is no trajectory).
+    rescale_threshold : float
+        A wire whose first cold readings (mean of ``REST_SAMPLES`` at most ``passive_current``)
+        differ from its calibrated rest resistance by more than this fraction (a wire of
+        another resistivity, another batch, a longer lead) has every reading scaled by
+        calibrated/measured before the self-sensing maps see it, with a warning; 0 = off.
+        Below the threshold nothing is scaled: the mean of the cold readings carries the
+        ADC's noise (~0.1 % of R, ~0.5 deg of the fish's β).
+    thermal_pair : ThermalPairConfig or None
+        The antagonistic pairs' law (:mod:`sma_control.pair_law`): the pulling wire's current
+        from a model of its heat (observer, inversion of the calibrated steady tables, a trim
+        on the self-sensed bending). None: the PID laws (``pair_resistance_pid`` or
+        ``pair_pid``).
     preheat : PreheatConfig
     feed_forward : FeedForwardConfig
     sensing : SelfSensing or None
@@ -193,6 +207,8 @@ class LoopConfig:
     side_hysteresis: float = 0.0
     passive_deadband: float = 0.002
     lead_limit: float = 0.001
+    thermal_pair: ThermalPairConfig | None = None
+    rescale_threshold: float = 0.0
     switch_angle: float = float('nan')
     sensing_current: float = 0.02
     preheat: PreheatConfig = field(default_factory=PreheatConfig)
@@ -212,7 +228,8 @@ class LoopConfig:
         for name in ('measurement_filter', 'deadband', 'strain_margin', 'min_strain',
                      'onset_current', 'side_hysteresis', 'passive_deadband', 'sensing_current',
                      'branch_filter', 'thermal_coefficient', 'thermal_time',
-                     'setpoint_lead', 'lead_filter', 'lead_max_rate', 'lead_limit'):
+                     'setpoint_lead', 'lead_filter', 'lead_max_rate', 'lead_limit',
+                     'rescale_threshold'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ControlConfigError(f'control.{name} must be a number >= 0, got {v!r}')
@@ -254,7 +271,7 @@ class LoopConfig:
                  'resistance_range', 'rate', 'strain_limit', 'contraction_current',
                  'branch_band', 'passive_geometry', 'passive_current', 'branch_filter',
                  'thermal_coefficient', 'thermal_time', 'setpoint_lead', 'lead_filter',
-                 'lead_max_rate', 'lead_limit'}
+                 'lead_max_rate', 'lead_limit', 'thermal_pair', 'rescale_threshold'}
         unknown = set(raw) - known
         if unknown:
             raise ControlConfigError(f'robot {description.id!r}: unknown control keys '
@@ -271,13 +288,16 @@ class LoopConfig:
                 kwargs[key] = PidConfig(reverse_acting=reverse, **{
                     k: (v if k == 'anti_windup' else float(v)) for k, v in block.items()})
         kwargs['preheat'] = PreheatConfig.from_mapping(raw.get('preheat'))
+        if raw.get('thermal_pair') is not None:
+            kwargs['thermal_pair'] = ThermalPairConfig.from_description(
+                description, raw['thermal_pair'])
         kwargs['feed_forward'] = FeedForwardConfig.from_mapping(raw.get('feed_forward'))
         for key in ('measurement_filter', 'deadband', 'strain_margin', 'min_strain',
                     'stale_timeout', 'nominal_slope', 'strain_limit', 'onset_current',
                     'side_hysteresis', 'passive_deadband', 'switch_angle', 'sensing_current',
                     'contraction_current', 'branch_band', 'passive_current', 'branch_filter',
                     'thermal_coefficient', 'thermal_time', 'setpoint_lead', 'lead_filter',
-                    'lead_max_rate', 'lead_limit'):
+                    'lead_max_rate', 'lead_limit', 'rescale_threshold'):
             if key in raw:
                 kwargs[key] = float(raw[key])
         if 'passive_geometry' in raw:
@@ -298,6 +318,21 @@ class LoopConfig:
         kwargs['sensing'] = sensing
         kwargs.update(overrides)
         return cls(**kwargs)
+
+
+def _steady_table(bending_map: Any, current_map: Any, reach: float, onset: float
+                  ) -> SteadyTable:
+    """Steady power of one branch against |κℓ| [rad] up to ``reach`` or the maps' end."""
+    return SteadyTable.from_maps(lambda theta: bending_map.resistance(theta, current=onset),
+                                 lambda r: float(current_map.strain(r)), reach)
+
+
+class _LawTerms(NamedTuple):
+    """What ``~/state`` shows of the thermal pair law in the p, i, d fields."""
+
+    p: float     # model target x* [A²]
+    i: float     # model gain g [1]
+    d: float
 
 
 class _Plan(NamedTuple):
@@ -394,7 +429,32 @@ class ControlLoop:
         spid = self.config.pair_pid
         self._section_pids = [Pid(replace(spid, output_min=-top, output_max=top,
                                           reverse_acting=False)) for _ in self.section_ids]
+        self._thermal = [self._thermal_law(i) for i in range(len(self.section_ids))]
         self.reset()
+
+    def _thermal_law(self, i: int) -> ThermalPairLaw | None:
+        """Section i's thermal pair law (``control.thermal_pair``), or None: no such block,
+        not a pair, or its wires lack a bending, heating or cooling map."""
+        cfg = self.config
+        sensing = cfg.sensing
+        if cfg.thermal_pair is None or not self._is_pair[i] or sensing is None:
+            return None
+        tables: dict[str, list[SteadyTable]] = {'heating': [], 'cooling': []}
+        for j in self._pair_wires[i]:
+            wid = self.wire_ids[j]
+            bm = sensing.bending_maps.get(wid)
+            for name, maps in (('heating', sensing.heating_currents),
+                               ('cooling', sensing.cooling_currents)):
+                m = maps.get(wid)
+                if bm is None or m is None:
+                    return None
+                tables[name].append(_steady_table(bm, m, self._reach[i], cfg.onset_current))
+        limits = (float(self._max[self._pair_wires[i][0]]),
+                  float(self._max[self._pair_wires[i][1]]))
+        hold = cfg.contraction_current
+        return ThermalPairLaw(cfg.thermal_pair, tuple(tables['heating']),
+                              tuple(tables['cooling']), cfg.preheat.floor, limits,
+                              max(limits) if math.isnan(hold) else hold)
 
     def _rpid_max(self, max_current: float) -> float:
         """Output limit [A above the onset] of a wire's PID (``contraction_current``)."""
@@ -430,6 +490,9 @@ class ControlLoop:
         for pid in self._section_pids:
             pid.reset()
         self._side = [0] * len(self.section_ids)
+        for law in self._thermal:
+            if law is not None:
+                law.reset()
         for lead in self._leads:
             lead.reset()
         self._branch = [1] * self._n        # +1 heating, -1 cooling branch (feed-forward)
@@ -450,6 +513,10 @@ class ControlLoop:
         self._last_currents = np.zeros(self._n)
         self._rest_r = self._calibrated_rest_resistance()
         self._rest_count = np.where(np.isfinite(self._rest_r), REST_SAMPLES, 0.0)
+        self._cold_r = np.zeros(self._n)           # mean of the first cold readings [Ω]
+        self._cold_count = np.zeros(self._n)
+        self._cold_wait = np.zeros(self._n)        # s a driven wire waited for them
+        self._scale = np.ones(self._n)             # calibrated / measured rest resistance
         self._pending_flags: list[str] = []
         if self.feed_forward:
             self._pitch = np.zeros(self._n)       # predicted accumulated Δp [m/turn]
@@ -679,15 +746,17 @@ class ControlLoop:
             for j, pid in enumerate(self._pids):
                 pid.set_output(self._last_currents[j])
         self._learn_rest_resistance(r, i_meas)
+        self._learn_scale(r, i_meas, flags)
         if self.feed_forward:
             return self._update_tendril(dt, now, flags)
         sensing = self.config.sensing
-        eps = (sensing.update(r, i_meas, dt) if sensing is not None
+        r_cal = r * self._scale          # as the calibrated wire would read
+        eps = (sensing.update(r_cal, i_meas, dt) if sensing is not None
                else np.full(self._n, np.nan))
         eps = self._passive_strains(eps, r, i_meas)
         # a pair's bending from the measured sample; both its wires' strains follow from it
         self._pair_theta = self._pair_bending.sensed_bending(
-            r, i_meas, sensing.bending_maps if sensing is not None else None)
+            r_cal, i_meas, sensing.bending_maps if sensing is not None else None)
         eps = self._pair_bending.pair_strains(eps, self._pair_theta)
         a = dt / (self.config.measurement_filter + dt)
         ok = np.isfinite(eps)
@@ -745,6 +814,48 @@ class ControlLoop:
         self._rest_r[take] = prev + (r[take] - prev) / n
         self._rest_count[take] = n
 
+    def _learn_scale(self, r: NDArray, i_meas: NDArray, flags: list[str]) -> None:
+        """Each wire's resistance scale (``rescale_threshold``) from its first cold readings."""
+        threshold = self.config.rescale_threshold
+        if threshold <= 0.0:
+            return
+        take = (self._cold_count < REST_SAMPLES) & np.isfinite(r) & (r > 0.0) \
+            & (np.abs(i_meas) <= self.config.passive_current)
+        if not np.any(take):
+            return
+        n = self._cold_count[take] + 1.0
+        self._cold_r[take] += (r[take] - self._cold_r[take]) / n
+        self._cold_count[take] = n
+        for j in np.flatnonzero(take & (self._cold_count >= REST_SAMPLES)):
+            cal = self._scale_reference(j)
+            ratio = float(self._cold_r[j] / cal) if math.isfinite(cal) else 1.0
+            if abs(ratio - 1.0) > threshold:
+                self._scale[j] = 1.0 / ratio
+                flags.append(f'wire {self.wire_ids[j]!r} reads {100.0 * (ratio - 1.0):+.1f} % '
+                             f'against its calibrated rest resistance {cal:.4g} Ohm: its '
+                             f'readings are scaled by {1.0 / ratio:.4f} for the self-sensing '
+                             f'maps (recalibrate: python -m sma_control.calibration)')
+
+    def _scale_reference(self, j: int) -> float:
+        """Wire j's calibrated resistance [Ω] straight at the sensing current: from its
+        bending map where it has one (the map its section is sensed by), else its strain map
+        at its prestrain; NaN without either."""
+        sensing = self.config.sensing
+        bm = sensing.bending_maps.get(self.wire_ids[j]) if sensing is not None else None
+        if bm is None:
+            return float(self._calibrated_rest_resistance()[j])
+        try:
+            return float(bm.resistance(0.0, current=self.config.preheat.floor))
+        except CalibrationError:
+            return math.nan
+
+    def _scale_pending(self, j: int, dt: float) -> bool:
+        """Wire j's resistance scale still wants cold readings (for at most COLD_WAIT)."""
+        if self.config.rescale_threshold <= 0.0 or self._cold_count[j] >= REST_SAMPLES:
+            return False
+        self._cold_wait[j] += dt
+        return self._cold_wait[j] < COLD_WAIT
+
     def _passive_strains(self, eps: NDArray, r: NDArray, i_meas: NDArray) -> NDArray:
         """Strain of the cold passive wires of spatial sections from geometry alone.
 
@@ -782,6 +893,12 @@ class ControlLoop:
         modes = [WireMode.IDLE] * n
         eps_f = self._filtered
         arcs = self._sensed_arcs(eps_f)
+        for i, law in enumerate(self._thermal):
+            if law is not None:
+                # observed from the first sample on: a wire found without current is cold
+                plus, minus = self._pair_wires[i]
+                law.start((float(i_meas[plus]), float(i_meas[minus])),
+                          (float(r[plus]), float(r[minus])))
         for i, plan in enumerate(self._plans):
             idx = self._wires_of[i]
             if plan is None:
@@ -805,6 +922,10 @@ class ControlLoop:
         out = np.clip(out, 0.0, self._max)
         out = self._relay_limit(out, flags)
         self._last_currents = out
+        for i, law in enumerate(self._thermal):
+            if law is not None:
+                plus, minus = self._pair_wires[i]
+                law.observe((float(out[plus]), float(out[minus])), dt)
         err = np.where(np.isfinite(rec['sp']), rec['meas'] - rec['sp'], np.nan)
         state = LoopState(now, rec['sp'], rec['meas'], err, rec['p'], rec['i'], rec['d'],
                           tuple(modes), stale=stale, flags=tuple(flags),
@@ -890,8 +1011,17 @@ class ControlLoop:
         self._side[i] = side
         factor = self._limit_factor(i, [plus, minus], flags)
         driven, idle = (plus, minus) if side > 0 else (minus, plus)
-        r_sp = self._pair_resistance_target(driven, abs(theta_sp))
-        if math.isfinite(r_sp):
+        law = self._thermal[i]
+        r_sp = math.nan if law is not None else self._pair_resistance_target(driven,
+                                                                              abs(theta_sp))
+        if law is not None and self._scale_pending(driven, dt):
+            cur, mode = cfg.preheat.floor, WireMode.FLOOR
+            res = _LawTerms(math.nan, law.gain, math.nan)
+        elif law is not None:
+            cur, x_t, gain = law.command(side, abs(theta_sp), side * theta, dt)
+            mode = WireMode.ACTIVE
+            res = _LawTerms(x_t, gain, math.nan)
+        elif math.isfinite(r_sp):
             # PID on the pulling wire's measured resistance (the fish paper's structure): the
             # bending map only turns the target into a resistance, it is not inside the loop;
             # the calibrated steady current of the branch the wire is on is the feed-forward

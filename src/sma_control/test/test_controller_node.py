@@ -497,6 +497,49 @@ def test_fish_wire_resistance_and_section_setpoints_reached(ros_graph, calibrati
 
 
 @pytest.mark.graph
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize('section, beta_deg, latency', [('s1', 10.0, 0.0), ('s2', 20.0, 0.05)])
+def test_fish_pair_step_holds_without_limit_cycle(ros_graph, section, beta_deg, latency):
+    """fish_3segment, the shipped thermal pair law and calibration: a held step of the fish
+    paper's β on one section (re-sent at 20 Hz as a user's node would, the others straight),
+    the driver's command arriving ``latency`` late. Judged on the simulator's truth: β within
+    ±0.5° of the target from 3.5 s after the step on, over the last 2 s of 8 s its mean within
+    0.4° and its peak-to-peak below 0.5° (no limit cycle), the straight sections within 0.5°.
+
+    Measured through the graph (``benchmarks/bench_loop_graph.py``): settled (±0.5°) after
+    1.97-2.84 s at 0 and 50 ms, mean error 0.12-0.16°; the earlier resistance-PID law cycled
+    with 11.8-23.0° peak-to-peak here."""
+    d = load_robot('fish_3segment')
+    drv, ctl = start_graph(ros_graph, 'fish_3segment', driver={'command_latency': latency})
+    probe = Probe(ros_graph)
+    probe.wait_ready()
+    length = d.section(section).length
+    target = {f'{s}/kappa': (2.0 * math.radians(beta_deg) / length if s == section else 0.0)
+              for s in d.section_ids}
+    n0 = len(probe.truth)
+    probe.send_sections(target)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 8.0:
+        ros_graph.spin_for(0.05)
+        probe.send_sections(target)
+    rows = [(t - t0, row) for t, row in probe.truth[n0:]]
+    t = np.array([r[0] for r in rows])
+    beta = {s: np.degrees([row[f'{s}/kappa'] * d.section(s).length / 2.0 for _, row in rows])
+            for s in d.section_ids}
+    late = t >= 3.5
+    assert late.sum() > 50, late.sum()
+    err = beta[section][late] - beta_deg
+    assert np.all(np.abs(err) <= 0.5), (float(err.min()), float(err.max()))
+    last = beta[section][t >= 6.0]
+    assert abs(float(np.mean(last)) - beta_deg) < 0.4, float(np.mean(last))
+    assert float(np.ptp(last)) < 0.5, float(np.ptp(last))
+    for s in d.section_ids:
+        if s != section:
+            assert float(np.max(np.abs(beta[s][t >= 1.0]))) < 0.5, s
+    assert ctl.alive() and drv.alive()
+
+
+@pytest.mark.graph
 @pytest.mark.timeout(60)
 def test_atbr_preset_gives_the_feed_forward_shape(ros_graph):
     """Table I trial a through the preset parameter: one zone at a time (relay limit), each

@@ -116,6 +116,11 @@ control:                       # sma_control (controller): PID on self-sensed be
                                # -103/-112 deg -> -72/-80 deg body/tail, amplitude 0.53/0.35 -> 0.66/0.42)
   lead_filter: 0.1             # s, low-pass of the target's rate
   lead_max_rate: 10.0          # rad/s, faster target changes are steps: no lead
+  rescale_threshold: 0.02      # a wire reading > 2 % off its calibrated cold resistance is scaled to it (warned)
+  thermal_pair:                # the pairs' law (sma_control/pair_law.py): model of the wire's heat
+    response_time: 0.15        # s, the model state reaches its target this fast (tau = 0.757 s from material)
+    trim_bandwidth: 2.0        # rad/s, crossover of the trim on the sensed bending (margins: sma_control README)
+    trim_deadband: 0.004       # rad of kappa*l (0.11 deg of beta): the trim rests within it
   preheat:                     # fish paper §3.2 / Fig. 9
     enabled: true
     reference_current: 0.5     # A, maximum applied current the fractions refer to
