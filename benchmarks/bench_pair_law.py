@@ -1,7 +1,8 @@
 """The fish's pair law in-process: β steps with a delayed command and a mismatched simulator.
 
 ``python benchmarks/bench_pair_law.py [--angles 10 20] [--delays 0 0.03 0.05] [--resend 20]
-[--jitter 0] [--physics-rate 1000] [--mismatch] [--section s1] [--seconds 6] [--set key=value ...]``
+[--jitter 0] [--physics-rate 1000] [--mismatch] [--section s1] [--seconds 6]
+[--set key=value ...]``
 
 A mechanism check, not the product's figure (that is ``bench_loop_graph.py``, the executables
 over DDS): :class:`~sma_control.loop.ControlLoop` and :class:`~sma_sim_hw.robot_sim.RobotSim`

@@ -1012,8 +1012,8 @@ class ControlLoop:
         factor = self._limit_factor(i, [plus, minus], flags)
         driven, idle = (plus, minus) if side > 0 else (minus, plus)
         law = self._thermal[i]
-        r_sp = math.nan if law is not None else self._pair_resistance_target(driven,
-                                                                              abs(theta_sp))
+        r_sp = (math.nan if law is not None
+                else self._pair_resistance_target(driven, abs(theta_sp)))
         if law is not None and self._scale_pending(driven, dt):
             cur, mode = cfg.preheat.floor, WireMode.FLOOR
             res = _LawTerms(math.nan, law.gain, math.nan)

@@ -163,9 +163,8 @@ def test_fish_table1_target_resistances(fish, fish_sensing):
 @pytest.mark.timeout(60)
 @pytest.mark.parametrize('seed', [5, 6])
 def test_fish_step_and_preheat_floor(fish, fish_steady_sensing, seed):
-    """A 20 deg step of the central angle κℓ (β = 10 deg) of the head segment, from cold; the
-    other wire stays at the floor. The pulling wire's resistance is regulated to the value
-    the steady bending map gives for 20 deg."""
+    """A 20 deg step of the central angle κℓ (β = 10 deg) of the head segment, from cold, with
+    the shipped thermal pair law; the other wire stays at the floor."""
     loop = ControlLoop(fish, LoopConfig.from_description(fish, sensing=fish_steady_sensing))
     sim = RobotSim(fish, seed=seed)
     length = fish.sections[0].length
@@ -183,27 +182,23 @@ def test_fish_step_and_preheat_floor(fish, fish_steady_sensing, seed):
     settle, settle_1deg = settling(0.4), settling(1.0)
     print(f'20 deg step (seed {seed}): final {bend[-25:].mean():.2f} deg, peak '
           f'{bend.max():.2f} deg, settling 2 % {settle:.2f} s, 1 deg {settle_1deg:.2f} s')
-    # measured: final 19.73 / 19.91 deg, peak 19.74 / 19.92 deg, settling 2 % 1.28 / 1.22 s
-    # (seed 5 / 6); on 24 noise seeds 22 settle in 1.22-1.32 s, two drift back out of the
-    # band later (a noise excursion of R selects the cooling branch; final >= 18.8 deg).
-    # What it takes: the steady maps on 2 mA steps (the 10 mA staircase read 0.6 deg low),
-    # the resistance corrected for the wire's temperature (thermal_coefficient: a wire held
-    # below its heating current reads up to 0.7 deg less), the branch chosen on a low-passed R
-    assert settle < 1.5
+    # measured: final 19.88 / 19.91 deg, peak 19.88 / 19.91 deg, settling 2 % 1.60 / 1.60 s,
+    # 1 deg 1.36 s (seed 5 / 6): the model's approach from below, no overshoot; 0.1 s of it
+    # is the wait for the cold readings of the resistance scale
+    assert settle < 1.8
     assert abs(bend[-25:].mean() - 20.0) < 0.4
     assert bend.max() < 20.4
     assert all(c == pytest.approx(0.05) for _, c in trace)     # antagonist at the 10 % floor
     assert out.state.modes[1] is WireMode.FLOOR
 
 
-@pytest.mark.timeout(90)
-def test_swim_pattern_is_tracked(fish, fish_steady_sensing):
-    """q_j = a_j sin(wt + phi_j): a_tail = 0.49 rad and a_body = a_tail/2 are beta (half the
-    central angle, the angle between a segment's start tangent and its chord, Fig. 13);
-    phi_tail = -pi/4, 0.5 Hz. Reported: amplitude ratio, phase lag and RMS error of β of each
-    segment (shipped calibration and gains)."""
-    loop = ControlLoop(fish, LoopConfig.from_description(fish, sensing=fish_steady_sensing))
-    sim = RobotSim(fish, seed=6)
+def swim_report(fish, config: LoopConfig, seed: int = 6) -> dict[str, tuple[float, ...]]:
+    """Amplitude ratio, phase [deg] and RMS error [deg] of β of the body and the tail for the
+    fish paper's swim pattern q_j = a_j sin(wt + phi_j): a_tail = 0.49 rad and a_body =
+    a_tail/2 are β (half the central angle, Fig. 13); phi_tail = -pi/4, 0.5 Hz; fitted from
+    4 s to 8 s."""
+    loop = ControlLoop(fish, config)
+    sim = RobotSim(fish, seed=seed)
     w = 2 * math.pi * 0.5
     a = {'s2': 0.49 / 2, 's3': 0.49}
     ph = {'s2': 0.0, 's3': -math.pi / 4}
@@ -234,7 +229,17 @@ def test_swim_pattern_is_tracked(fish, fish_steady_sensing):
         rms = math.degrees(math.sqrt(np.mean((y - ref) ** 2)))
         report[sid] = (amp / a[sid], math.degrees(math.atan2(math.sin(phase), math.cos(phase))),
                        rms)
-    print('swim pattern (amplitude ratio, phase deg, RMS error of beta deg):', report)
+    return report
+
+
+@pytest.mark.timeout(90)
+def test_swim_pattern_is_tracked(fish, fish_steady_sensing):
+    """The swim pattern (:func:`swim_report`) in the paper's structure: the resistance PID with
+    its branch feed-forward and pre-heating (``thermal_pair`` off, the reference mode)."""
+    report = swim_report(fish, LoopConfig.from_description(fish, sensing=fish_steady_sensing,
+                                                           thermal_pair=None))
+    print('swim pattern, reference mode (amplitude ratio, phase deg, RMS error of beta deg):',
+          report)
     # measured: body 0.683, -71.9 deg, RMS 13.2 deg; tail 0.420, -79.6 deg, 22.9 deg (seeds 1,
     # 2, 3: body 0.63-0.68, -69..-73 deg; tail 0.41-0.42, -80 deg). Before the setpoint lead
     # and the sample-based choice of the pulling wire: body 0.53, -103 deg; tail 0.35,
@@ -243,6 +248,20 @@ def test_swim_pattern_is_tracked(fish, fish_steady_sensing):
     assert 0.55 < report['s2'][0] < 0.8 and -85.0 < report['s2'][1] < -60.0
     assert 0.35 < report['s3'][0] < 0.5 and -92.0 < report['s3'][1] < -68.0
     assert report['s2'][2] < 14.0 and report['s3'][2] < 24.0
+
+
+@pytest.mark.timeout(90)
+def test_swim_pattern_with_the_thermal_pair_law(fish, fish_steady_sensing):
+    """The swim pattern (:func:`swim_report`) with the shipped thermal pair law: it follows the
+    moving target with less lag than the reference mode; on the tail, whose ±28 deg of β is
+    nearly its whole reach, it tracks worse (its corrections are made for held targets)."""
+    report = swim_report(fish, LoopConfig.from_description(fish, sensing=fish_steady_sensing))
+    print('swim pattern, thermal pair law (amplitude ratio, phase deg, RMS error of beta deg):',
+          report)
+    # measured (seed 6): body 0.488, -23.9 deg, RMS 5.9 deg; tail 0.603, -56.0 deg, 28.4 deg
+    assert 0.4 < report['s2'][0] < 0.6 and -35.0 < report['s2'][1] < -12.0
+    assert 0.5 < report['s3'][0] < 0.7 and -70.0 < report['s3'][1] < -40.0
+    assert report['s2'][2] < 8.0 and report['s3'][2] < 32.0
 
 
 def test_fish_pair_strains_follow_the_measured_sample(fish, fish_steady_sensing):
@@ -279,7 +298,8 @@ def sine_amplitude_ratio(fish, sensing, preheat: PreheatConfig, frequency: float
     """Amplitude ratio of the head segment's true central angle to a sinusoidal command
     κℓ = amplitude·sin(2πft) [rad] (both wires take turns), fitted over three periods after
     max(2 s, one period) of settling."""
-    cfg = replace(LoopConfig.from_description(fish, sensing=sensing), preheat=preheat)
+    cfg = replace(LoopConfig.from_description(fish, sensing=sensing, thermal_pair=None),
+                  preheat=preheat)
     loop = ControlLoop(fish, cfg)
     sim = RobotSim(fish, seed=seed)
     length = fish.sections[0].length
@@ -304,7 +324,8 @@ def sine_amplitude_ratio(fish, sensing, preheat: PreheatConfig, frequency: float
 @pytest.mark.timeout(240)
 def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_sensing):
     """Amplitude ratio of a ±20° sinusoidal central-angle command of the head segment, swept
-    on the simulator with the fish's pre-heating and with ``PreheatConfig(enabled=False)``.
+    on the simulator with the fish's pre-heating and with ``PreheatConfig(enabled=False)``, in
+    the reference mode (the resistance PID; the thermal pair law has no pre-heating pulse).
 
     The fish paper reports that pre-heating doubles the bandwidth; the brief asks for 1.5x.
     This physics gives less. What bounds the band is the antagonist cooling back through its
