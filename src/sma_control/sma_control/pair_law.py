@@ -7,26 +7,28 @@ calibration's steady tables give for that current: the *heating* table while it 
 *cooling* table (~75 mA lower on the fish) once it has come from a larger bending. The law
 uses exactly that, in three parts:
 
-1. **Observer.** x̂ follows the squared current the wire was given through τ:
-   τ dx̂/dt = I² − x̂. It is the model's estimate of the wire's thermal state, in A²
-   (the steady current squared that would hold the present temperature).
-2. **Inversion.** The state wanted is x* = g · I_table(θ*)², the steady current of the branch the
+1. **Observer.** P̂ follows the heating power I²R the wire was given through τ:
+   τ dP̂/dt = I²R − P̂, the model's estimate of the wire's thermal state in W (the steady
+   power that would hold the present temperature).
+2. **Inversion.** The state wanted is P* = g · P_table(θ*), the steady power of the branch the
    target is reached on (heating when the target grew, cooling when it shrank). The command
-   I² = x̂ + (x* − x̂) · τ / τ_r moves the model state to x* with the response time τ_r < τ
+   I² R = P̂ + (P* − P̂) · τ / τ_r moves the model state to P* with the response time τ_r < τ
    instead of τ: a boost while the wire is far from its target, the steady current once there,
    saturated between the pre-heat floor and the wire's limit. It needs no feedback and reacts to
    no delay: the delay between the command and the wire only shifts the response in time.
-3. **Trim.** g corrects the model against the self-sensed bending θ: an integral on θ − θ*
-   outside a dead band, running only once the model state has arrived (|x* − x̂| within
-   ``trim_gate`` of x*), so that the transient is the model's and the trim sees only the steady
-   mismatch (convection, resistivity, transformation temperatures, stiffness). A wire that has
-   overshot is held by its hysteresis: the trim walks its current down through the hysteresis
-   gap slowly instead of switching branches, which is what made the earlier law limit-cycle
-   once 20-50 ms of transport were in the loop.
+3. **Corrections** against the self-sensed bending θ, once the model state is near its
+   target (the sensed bending of a cold wire is noise): a *catch* holds the present thermal
+   state when θ is about to cross θ* while moving (the hysteresis keeps the wire there); a
+   wire settled far from θ* gives the branch's gain g in one bounded step (state over the
+   table's power at the sensed bending) and, beyond its target on the branch it came by,
+   changes branch; near the target an integral trim, scheduled by the operating point. A
+   wire that has overshot a little is held by its hysteresis rather than switched across it,
+   which is what made the earlier law limit-cycle once 20-50 ms of transport were in the loop.
 
 Margins (the trim loop): the inverted plant from g to θ is θ_g/(τ_r s + 1)·e^(−sT), θ_g the
-bending gained per unit of g at the target; with the integral k/s the loop gain is
-k θ_g /(s (τ_r s + 1)) e^(−sT): :func:`trim_margins` computes its phase and gain margins.
+bending gained per unit of g at the target; the trim's rate ω_t/θ_g makes the loop gain
+ω_t/(s (τ_r s + 1)) e^(−sT) at every bending: :func:`trim_margins` computes its phase and
+gain margins.
 
 Pure numpy, no ROS. One :class:`ThermalPairLaw` per antagonistic section.
 """

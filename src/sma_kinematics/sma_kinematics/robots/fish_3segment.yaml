@@ -74,7 +74,7 @@ physics:
   current_noise: 0.1e-3        # A, standard deviation (assumed)
   sensing_threshold: 5.0e-3    # A, below it no resistance is reported
 
-control:                       # sma_control (controller): PID on self-sensed bending with pre-heating
+control:                       # sma_control (controller): the thermal pair law on self-sensed bending (README)
   calibration: fish_3segment.yaml  # self-sensing maps in sma_control/calibrations/ (python -m sma_control.calibration)
   onset_current: 0.25          # A, transformation onset of a pre-warmed wire (quasi-static sweep of the simulator)
   strain_limit: 0.075          # 1, passive-wire limit: wires are installed at eps_T = 7 %; a passive wire of a bent
