@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 import re
 import signal
+import subprocess
+import sys
 import time
 from dataclasses import replace
 from typing import Any
@@ -498,19 +500,34 @@ def test_fish_wire_resistance_and_section_setpoints_reached(ros_graph, calibrati
 
 @pytest.mark.graph
 @pytest.mark.timeout(90)
-@pytest.mark.parametrize('section, beta_deg, latency', [('s1', 10.0, 0.0), ('s2', 20.0, 0.05)])
-def test_fish_pair_step_holds_without_limit_cycle(ros_graph, section, beta_deg, latency):
+@pytest.mark.parametrize('section, beta_deg, latency, load', [
+    ('s1', 10.0, 0.0, 0), ('s2', 20.0, 0.05, 0), ('s1', 20.0, 0.03, 2)])
+def test_fish_pair_step_holds_without_limit_cycle(ros_graph, section, beta_deg, latency, load):
     """fish_3segment, the shipped thermal pair law and calibration: a held step of the fish
     paper's β on one section (re-sent at 20 Hz as a user's node would, the others straight),
-    the driver's command arriving ``latency`` late. Judged on the simulator's truth: β within
+    the driver's command arriving ``latency`` late, ``load`` busy processes on the cores.
+    Judged on the simulator's truth: β within
     ±0.5° of the target from 3.5 s after the step on, over the last 2 s of 8 s its mean within
     0.4° and its peak-to-peak below 0.5° (no limit cycle), the straight sections within 0.5°.
 
-    Measured through the graph (``benchmarks/bench_loop_graph.py``): settled (±0.5°) after
-    1.97-2.84 s at 0 and 50 ms, mean error 0.12-0.16°; the earlier resistance-PID law cycled
-    with 11.8-23.0° peak-to-peak here."""
+    Measured through the graph (``benchmarks/bench_loop_graph.py``, 20 cases: s1 and s2, 10°
+    and 20°, 0/10/30/50 ms, and two busy processes at 0 and 50 ms): settled (±0.5°) after
+    1.62-2.85 s, mean error 0.10-0.17°; the earlier resistance-PID law cycled with
+    11.8-23.0° peak-to-peak here."""
     d = load_robot('fish_3segment')
     drv, ctl = start_graph(ros_graph, 'fish_3segment', driver={'command_latency': latency})
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
+    try:
+        _hold_step(ros_graph, d, section, beta_deg)
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    assert ctl.alive() and drv.alive()
+
+
+def _hold_step(ros_graph: Any, d: Any, section: str, beta_deg: float) -> None:
+    """Send and judge the held step of :func:`test_fish_pair_step_holds_without_limit_cycle`."""
     probe = Probe(ros_graph)
     probe.wait_ready()
     length = d.section(section).length
@@ -536,7 +553,6 @@ def test_fish_pair_step_holds_without_limit_cycle(ros_graph, section, beta_deg, 
     for s in d.section_ids:
         if s != section:
             assert float(np.max(np.abs(beta[s][t >= 1.0]))) < 0.5, s
-    assert ctl.alive() and drv.alive()
 
 
 @pytest.mark.graph
