@@ -3,6 +3,7 @@
 ``python benchmarks/bench_loop_graph.py [--robot fish_3segment] [--sections s1 s2]
 [--angles 10 20] [--delays 0 0.01 0.03 0.05] [--jitter 0] [--load 0] [--seconds 6]``
 ``python benchmarks/bench_loop_graph.py --robot goergen_3wire --circle [--delays 0 0.03]``
+``python benchmarks/bench_loop_graph.py --swim [--delays 0 0.03]``
 
 For every case it starts ``ros2 run sma_driver driver`` (sim backend, 200 Hz, the link's
 ``command_latency`` = delay and ``jitter``) and ``ros2 run sma_control controller`` (its
@@ -14,6 +15,11 @@ two cores, and judges the loop on the simulator's truth (``sim/sections``):
   after which beta stays within +-0.5 deg of the target for the following 3 s (or the rest of
   the run); over those 3 s the *mean error* and the *peak-to-peak*; the largest beta of the
   sections held straight.
+* fish swim (``--swim``): the fish paper's swim pattern beta_j = a_j sin(w t + phi_j) with
+  a_tail = 0.49 rad, a_body = a_tail / 2, phi_tail = -pi/4 on the tail (s3), 0.5 Hz, the body
+  (s2) and the tail setpoints re-sent at 50 Hz, the head held straight; from 4 s to 12 s per
+  segment the amplitude ratio and the phase of the fitted fundamental against the command,
+  and the RMS of beta against it.
 * goergen circle (``--circle``): the tip circle of the demo, central angle alpha = kappa l =
   15 deg turning at 0.05 Hz; after 5 s of run-in, the RMS over one revolution of the
   bending-vector error |alpha (cos phi, sin phi) - alpha_true (cos phi_true, sin phi_true)|.
@@ -40,6 +46,11 @@ HOLD = 3.0                  # s judged after settling
 CIRCLE_ALPHA = math.radians(15.0)
 CIRCLE_FREQUENCY = 0.05     # Hz
 RUN_IN = 5.0                # s before the circle is judged
+SWIM_TAIL = 0.49            # rad, a_tail (beta)
+SWIM_FREQUENCY = 0.5        # Hz
+SWIM_RATE = 50.0            # Hz, swim setpoints
+SWIM_SECONDS = 12.0
+SWIM_JUDGED = 4.0           # s of run-in
 
 
 def _exe(package: str, name: str) -> str:
@@ -112,6 +123,34 @@ def step_figures(t: np.ndarray, beta: np.ndarray, target: float, t_step: float
     return math.inf, float(np.mean(np.abs(w - target))), float(np.ptp(w))
 
 
+def swim_targets(t: float) -> dict[str, float]:
+    """beta [rad] of the body (s2) and the tail (s3) at ``t`` [s] of the swim pattern."""
+    w = 2.0 * math.pi * SWIM_FREQUENCY
+    return {'s2': SWIM_TAIL / 2.0 * math.sin(w * t),
+            's3': SWIM_TAIL * math.sin(w * t - math.pi / 4.0)}
+
+
+def swim_figures(t: np.ndarray, beta: np.ndarray, sections: list[str], delay: float,
+                 args: argparse.Namespace) -> str:
+    """Amplitude ratio, phase [deg] and RMS error [deg] of body and tail, from SWIM_JUDGED."""
+    keep = t >= SWIM_JUDGED
+    w = 2.0 * math.pi * SWIM_FREQUENCY
+    cells = []
+    for sid, name, amp, phase in (('s2', 'body', SWIM_TAIL / 2.0, 0.0),
+                                  ('s3', 'tail', SWIM_TAIL, -math.pi / 4.0)):
+        y = beta[keep, sections.index(sid)]
+        tk = t[keep]
+        basis = np.stack([np.sin(w * tk), np.cos(w * tk), np.ones(tk.size)], 1)
+        c, *_ = np.linalg.lstsq(basis, y, rcond=None)
+        lag = math.atan2(c[1], c[0]) - phase
+        ref = np.array([swim_targets(x)[sid] for x in tk])
+        cells.append(f'{name} amplitude {math.hypot(c[0], c[1]) / amp:.2f}, phase '
+                     f'{math.degrees(math.remainder(lag, 2.0 * math.pi)):+.0f} deg, RMS '
+                     f'{math.degrees(float(np.sqrt(np.mean((y - ref) ** 2)))):.1f} deg')
+    return (f'swim delay {delay * 1e3:4.0f} ms jitter {args.jitter * 1e3:3.0f} ms load '
+            f'{args.load}: ' + '; '.join(cells))
+
+
 def run_case(args: argparse.Namespace, delay: float, section: str | None,
              angle_deg: float | None) -> str:
     import rclpy
@@ -140,6 +179,8 @@ def run_case(args: argparse.Namespace, delay: float, section: str | None,
             raise RuntimeError('the controller published no current_command within 60 s')
         if args.circle:
             seconds = RUN_IN + 1.0 / CIRCLE_FREQUENCY
+        elif args.swim:
+            seconds = SWIM_SECONDS
         else:
             seconds = args.seconds
         s_len = {s: d.section(s).length for s in d.section_ids}
@@ -149,8 +190,12 @@ def run_case(args: argparse.Namespace, delay: float, section: str | None,
         while time.monotonic() - t0 < seconds:
             now = time.monotonic()
             if now >= next_send:
-                next_send += 1.0 / SETPOINT_RATE
-                if args.circle:
+                next_send += 1.0 / (SWIM_RATE if args.swim else SETPOINT_RATE)
+                if args.swim:
+                    targets = {f'{s}/kappa': 2.0 * beta / s_len[s]
+                               for s, beta in swim_targets(now - t0).items()}
+                    targets[f'{d.section_ids[0]}/kappa'] = 0.0
+                elif args.circle:
                     phi = 2.0 * math.pi * CIRCLE_FREQUENCY * (now - t0)
                     sid = d.section_ids[0]
                     targets = {f'{sid}/kappa': CIRCLE_ALPHA / s_len[sid],
@@ -184,8 +229,10 @@ def run_case(args: argparse.Namespace, delay: float, section: str | None,
         return (f'circle delay {delay * 1e3:4.0f} ms jitter {args.jitter * 1e3:3.0f} ms load '
                 f'{args.load}: bending-vector RMS {rms:.2f} deg (central angle), max '
                 f'{math.degrees(float(err.max())):.2f} deg, {ts.size} samples')
-    k = list(d.section_ids).index(section)
     beta = arcs[:, :, 0] * arcs[:, :, 2] / 2.0             # the fish paper's beta
+    if args.swim:
+        return swim_figures(t, beta, list(d.section_ids), delay, args)
+    k = list(d.section_ids).index(section)
     settle, mean_err, ptp = step_figures(t, beta[:, k], math.radians(angle_deg), 0.0)
     others = [j for j in range(beta.shape[1]) if j != k]
     straight = math.degrees(float(np.abs(beta[t >= 1.0][:, others]).max())) if others else 0.0
@@ -207,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--load', type=int, default=0, help='busy processes alongside')
     p.add_argument('--seconds', type=float, default=6.0, help='fish: run per case [s]')
     p.add_argument('--circle', action='store_true', help='the Goergen tip circle')
+    p.add_argument('--swim', action='store_true', help='the fish swim pattern')
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--domain', type=int, default=DEFAULT_DOMAIN)
     args = p.parse_args(argv)
@@ -214,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ['ROS_DOMAIN_ID'] = str(args.domain)
     os.environ.pop('ROS_STATIC_PEERS', None)
     for delay in args.delays:
-        if args.circle:
+        if args.circle or args.swim:
             print(run_case(args, delay, None, None), flush=True)
             continue
         for section in args.sections:

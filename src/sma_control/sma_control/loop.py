@@ -430,6 +430,10 @@ class ControlLoop:
         self._section_pids = [Pid(replace(spid, output_min=-top, output_max=top,
                                           reverse_acting=False)) for _ in self.section_ids]
         self._thermal = [self._thermal_law(i) for i in range(len(self.section_ids))]
+        for i, law in enumerate(self._thermal):
+            if law is not None:     # the thermal law lags less: its own lead
+                self._leads[i] = SetpointLead(law.config.setpoint_lead, lc.lead_filter,
+                                              lc.lead_max_rate)
         self.reset()
 
     def _thermal_law(self, i: int) -> ThermalPairLaw | None:
@@ -987,7 +991,7 @@ class ControlLoop:
                 out[j], modes[j] = self._hold(j)
             self._side[i] = 0
             return
-        if cfg.setpoint_lead > 0.0:
+        if self._leads[i].lead > 0.0:
             self._pairs[i].update(theta_sp / sec.length)
         want = self._pairs[i].side or (1 if theta_sp >= 0.0 else -1)
         side = self._side[i]

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from .errors import ControlConfigError
 
 RATE_FILTER = 0.1     # s, low-pass of the sensed bending and of its rate
+CATCH_HOLD = 0.1      # s a target must have been held for a catch (not a moving target)
 NEAR = 0.1            # the model state within this fraction of its target: feedback on
 SETTLED = 0.02        # the model state within this fraction of its target: settled
 GAIN_STEP = 0.1       # largest relative change of a model gain learned from one settled state
@@ -87,6 +88,9 @@ class ThermalPairConfig:
         [s] after a change of target or side before the trim runs: the transient is the
         model's (the wire follows the model's state with its transport delay, the sensing
         filter and the transformation's slow tail).
+    setpoint_lead : float
+        [s] a moving target is tracked this far ahead (replaces ``control.setpoint_lead`` for
+        the sections of this law: the model lags its target far less than the PID did).
     straight : float
         [rad] a target of less |κℓ| is straight: the pulling wire stays at the floor.
     catch_lead : float
@@ -110,6 +114,7 @@ class ThermalPairConfig:
     trim_bandwidth: float = 2.0
     trim_deadband: float = 0.004
     trim_delay: float = 0.8
+    setpoint_lead: float = 0.1
     straight: float = 0.01
     catch_lead: float = 0.1
     catch_rate: float = 0.1
@@ -122,7 +127,7 @@ class ThermalPairConfig:
             raise ControlConfigError(f'thermal_pair.time_constant must be > 0 s, got '
                                      f'{self.time_constant!r}')
         for name in ('response_time', 'trim_bandwidth', 'trim_deadband', 'trim_delay',
-                     'settle_rate', 'branch_error', 'catch_lead', 'straight', 'catch_rate'):
+                     'settle_rate', 'branch_error', 'catch_lead', 'straight', 'catch_rate', 'setpoint_lead'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ControlConfigError(f'thermal_pair.{name} must be a number >= 0, got {v!r}')
@@ -382,7 +387,7 @@ class ThermalPairLaw:
             # (noisy at a low current) tells nothing the model does not know
             self._last_err = math.nan
             return
-        if not changed and math.isfinite(prev) and prev * ahead < 0.0 \
+        if self._held > CATCH_HOLD and math.isfinite(prev) and prev * ahead < 0.0 \
                 and (ahead > 0.0) == (moving > 0.0) and abs(moving) > cfg.catch_rate:
             # the wire is about to cross its target: hold the thermal state it has now, where
             # the hysteresis keeps it (the branch's gain learns that state)

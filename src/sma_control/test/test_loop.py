@@ -252,16 +252,18 @@ def test_swim_pattern_is_tracked(fish, fish_steady_sensing):
 
 @pytest.mark.timeout(90)
 def test_swim_pattern_with_the_thermal_pair_law(fish, fish_steady_sensing):
-    """The swim pattern (:func:`swim_report`) with the shipped thermal pair law: it follows the
-    moving target with less lag than the reference mode; on the tail, whose ±28 deg of β is
-    nearly its whole reach, it tracks worse (its corrections are made for held targets)."""
+    """The swim pattern (:func:`swim_report`) with the shipped thermal pair law and its 0.1 s
+    lead: less tracking error than the reference mode on body and tail, less amplitude on the
+    tail (the reference mode's 0.4 s lead drove the tail into its whole reach and back)."""
     report = swim_report(fish, LoopConfig.from_description(fish, sensing=fish_steady_sensing))
     print('swim pattern, thermal pair law (amplitude ratio, phase deg, RMS error of beta deg):',
           report)
-    # measured (seed 6): body 0.488, -23.9 deg, RMS 5.9 deg; tail 0.603, -56.0 deg, 28.4 deg
-    assert 0.4 < report['s2'][0] < 0.6 and -35.0 < report['s2'][1] < -12.0
-    assert 0.5 < report['s3'][0] < 0.7 and -70.0 < report['s3'][1] < -40.0
-    assert report['s2'][2] < 8.0 and report['s3'][2] < 32.0
+    # measured (seed 6): body 0.38, -43 deg, RMS 7.7 deg; tail 0.25, -44 deg, RMS 17.3 deg
+    # (with the reference mode's 0.4 s lead: body 0.49, -24 deg, 5.9 deg; tail 0.60, -56 deg,
+    # 28.4 deg)
+    assert 0.3 < report['s2'][0] < 0.5 and -55.0 < report['s2'][1] < -30.0
+    assert 0.15 < report['s3'][0] < 0.35 and -60.0 < report['s3'][1] < -30.0
+    assert report['s2'][2] < 10.0 and report['s3'][2] < 20.0
 
 
 def test_fish_pair_strains_follow_the_measured_sample(fish, fish_steady_sensing):

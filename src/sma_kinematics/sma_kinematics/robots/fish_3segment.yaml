@@ -121,6 +121,7 @@ control:                       # sma_control (controller): the thermal pair law 
     response_time: 0.15        # s, the model state reaches its target this fast (tau = 0.757 s from material)
     trim_bandwidth: 2.0        # rad/s, crossover of the trim on the sensed bending (margins: sma_control README)
     trim_deadband: 0.004       # rad of kappa*l (0.11 deg of beta): the trim rests within it
+    setpoint_lead: 0.1         # s, swim (in-process): tail RMS 17.3 deg (0.4 s: 28.4), body 7.7 deg (5.9)
   preheat:                     # fish paper §3.2 / Fig. 9
     enabled: true
     reference_current: 0.5     # A, maximum applied current the fractions refer to
