@@ -127,7 +127,8 @@ class ThermalPairConfig:
             raise ControlConfigError(f'thermal_pair.time_constant must be > 0 s, got '
                                      f'{self.time_constant!r}')
         for name in ('response_time', 'trim_bandwidth', 'trim_deadband', 'trim_delay',
-                     'settle_rate', 'branch_error', 'catch_lead', 'straight', 'catch_rate', 'setpoint_lead'):
+                     'settle_rate', 'branch_error', 'catch_lead', 'straight', 'catch_rate',
+                     'setpoint_lead'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ControlConfigError(f'thermal_pair.{name} must be a number >= 0, got {v!r}')
