@@ -99,7 +99,7 @@ control:                       # sma_control (controller): the thermal pair law 
     kp: 0.4                    # 0.4 A/Ohm ~ 10 mA per deg of beta at the paper's slope; higher limit-cycles
     ti: 1.0                    # s, ~ the 0.57 s time constant plus part of the dead time
     td: 0.0                    # s
-  pair_resistance_pid:         # a pair's pulling wire: PID on its measured R against R(target) of the calibrated
+  pair_resistance_pid:         # reference mode (no thermal_pair): PID on the pulling R against R(target) of the calibrated
     kp: 0.7                    # steady bending map, A/Ohm, plus the steady current of its branch (heating /
     ti: 1.0                    # cooling tables of the calibration) as feed-forward; the PID only trims it.
     td: 0.0                    # s (a derivative amplifies the ADC noise of R into the current). kp 0.7: 20 deg
