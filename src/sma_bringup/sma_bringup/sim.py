@@ -48,6 +48,7 @@ from sma_kinematics.runtime import StopSignals
 
 PROG = 'sim'
 READY_TIMEOUT = 60.0          # s per stage; the machine may be loaded
+STATE_RETRY = 1.0             # s without a get_state response before it is asked again
 #: Every topic of the contract that has a publisher in the sim graph (setpoint/sections is
 #: added when a scenario runs; setpoint/wires has no publisher here).
 CONTRACT_TOPICS = ('wire_states', 'current_command', 'wire_strain', 'sections', 'tip_pose',
@@ -128,6 +129,7 @@ class GraphProbe:
                                           qos_profile_sensor_data)
         self._get_state = self.node.create_client(GetState, 'sma_driver/get_state')
         self._state_future: Any = None
+        self._state_asked = 0.0
         self.driver_state = ''
 
     def _counter(self, topic: str):
@@ -154,8 +156,15 @@ class GraphProbe:
                 self.driver_state = result.current_state.label
         if self.driver_state == 'active':
             return True
+        if self._state_future is not None \
+                and time.monotonic() - self._state_asked > STATE_RETRY:
+            # a response DDS dropped (sent before the reply reader was matched) never comes:
+            # ask again
+            self._get_state.remove_pending_request(self._state_future)
+            self._state_future = None
         if self._state_future is None and self._get_state.service_is_ready():
             self._state_future = self._get_state.call_async(GetState.Request())
+            self._state_asked = time.monotonic()
         return False
 
     def publishes(self, node_name: str, topic: str) -> bool:
