@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
+from typing import Any, Iterable
+
 __all__ = ['ControlError', 'ControlConfigError', 'SetpointError', 'CalibrationError',
-           'IdentificationError', 'ScheduleError']
+           'IdentificationError', 'ScheduleError', 'require_non_negative']
 
 
 class ControlError(Exception):
@@ -28,3 +31,12 @@ class IdentificationError(ControlError, ValueError):
 
 class ScheduleError(ControlError, ValueError):
     """A feed-forward target or activation schedule is impossible."""
+
+
+def require_non_negative(config: Any, block: str, names: Iterable[str]) -> None:
+    """Raise :class:`ControlConfigError` naming ``block.name`` unless each of ``config``'s
+    fields ``names`` is a finite number >= 0."""
+    for name in names:
+        v = getattr(config, name)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+            raise ControlConfigError(f'{block}.{name} must be a number >= 0, got {v!r}')

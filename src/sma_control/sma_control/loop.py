@@ -40,7 +40,7 @@ from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
 
 from .allocation import PairAllocator, clamp_section, passive_limit_factor
-from .errors import CalibrationError, ControlConfigError, SetpointError
+from .errors import CalibrationError, ControlConfigError, SetpointError, require_non_negative
 from .feedforward import FeedForwardConfig, TendrilModel
 from .lead import SetpointLead
 from .measurement import MeasurementLimits, check_sample, describe_faults
@@ -225,14 +225,11 @@ class LoopConfig:
     resistance_range: tuple[float, float] = (0.85, 1.05)
 
     def __post_init__(self) -> None:
-        for name in ('measurement_filter', 'deadband', 'strain_margin', 'min_strain',
-                     'onset_current', 'side_hysteresis', 'passive_deadband', 'sensing_current',
-                     'branch_filter', 'thermal_coefficient', 'thermal_time',
-                     'setpoint_lead', 'lead_filter', 'lead_max_rate', 'lead_limit',
-                     'rescale_threshold'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ControlConfigError(f'control.{name} must be a number >= 0, got {v!r}')
+        require_non_negative(self, 'control', (
+            'measurement_filter', 'deadband', 'strain_margin', 'min_strain', 'onset_current',
+            'side_hysteresis', 'passive_deadband', 'sensing_current', 'branch_filter',
+            'thermal_coefficient', 'thermal_time', 'setpoint_lead', 'lead_filter',
+            'lead_max_rate', 'lead_limit', 'rescale_threshold'))
         if not (0.0 < self.transformation_strain < 0.2):
             raise ControlConfigError(f'transformation_strain must be in (0, 0.2), got '
                                      f'{self.transformation_strain!r}')
@@ -330,7 +327,7 @@ def _steady_table(bending_map: Any, current_map: Any, reach: float, onset: float
 class _LawTerms(NamedTuple):
     """What ``~/state`` shows of the thermal pair law in the p, i, d fields."""
 
-    p: float     # model target x* [A²]
+    p: float     # model target power P* [W]
     i: float     # model gain g [1]
     d: float
 

@@ -42,7 +42,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ControlConfigError
+from .errors import ControlConfigError, require_non_negative
 
 RATE_FILTER = 0.1     # s, low-pass of the sensed bending and of its rate
 CATCH_HOLD = 0.1      # s a target must have been held for a catch (not a moving target)
@@ -126,12 +126,9 @@ class ThermalPairConfig:
         if not (math.isnan(self.time_constant) or self.time_constant > 0.0):
             raise ControlConfigError(f'thermal_pair.time_constant must be > 0 s, got '
                                      f'{self.time_constant!r}')
-        for name in ('response_time', 'trim_bandwidth', 'trim_deadband', 'trim_delay',
-                     'settle_rate', 'branch_error', 'catch_lead', 'straight', 'catch_rate',
-                     'setpoint_lead'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ControlConfigError(f'thermal_pair.{name} must be a number >= 0, got {v!r}')
+        require_non_negative(self, 'thermal_pair', (
+            'response_time', 'trim_bandwidth', 'trim_deadband', 'trim_delay', 'settle_rate',
+            'branch_error', 'catch_lead', 'straight', 'catch_rate', 'setpoint_lead'))
         if not self.response_time > 0.0:
             raise ControlConfigError('thermal_pair.response_time must be > 0 s')
         lo, hi = self.trim_range
