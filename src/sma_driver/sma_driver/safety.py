@@ -136,12 +136,16 @@ class Watchdog:
     """Command watchdog: expires ``timeout`` seconds after the last :meth:`feed`.
 
     Before the first feed it is *idle* (there is nothing to keep in force); :meth:`expired`
-    is true only after a feed was followed by ``timeout`` seconds without another.
+    is true only after a feed was followed by ``timeout`` seconds without another. Each feed
+    sets a deadline; a shorter timeout brings it forward, a longer one applies from the next
+    feed on: raising the timeout never revives a command that has already expired (or would
+    have, under the timeout it was fed with).
     """
 
     def __init__(self, timeout: float):
-        self.timeout = timeout
         self._last: float | None = None
+        self._deadline = math.inf
+        self.timeout = timeout
 
     @property
     def timeout(self) -> float:
@@ -153,14 +157,18 @@ class Watchdog:
         if not (math.isfinite(value) and value > 0.0):
             raise DriverConfigError(f'command_timeout must be finite and > 0, got {value!r}')
         self._timeout = float(value)
+        if self._last is not None:
+            self._deadline = min(self._deadline, self._last + self._timeout)
 
     def feed(self, now: float) -> None:
         """A valid command arrived at ``now`` [s]."""
         self._last = now
+        self._deadline = now + self._timeout
 
     def clear(self) -> None:
         """Back to idle (no command yet)."""
         self._last = None
+        self._deadline = math.inf
 
     @property
     def idle(self) -> bool:
@@ -168,8 +176,8 @@ class Watchdog:
         return self._last is None
 
     def expired(self, now: float) -> bool:
-        """True if fed once and not again within the timeout up to ``now`` [s]."""
-        return self._last is not None and now - self._last > self._timeout
+        """True if fed once and not again before its deadline, up to ``now`` [s]."""
+        return self._last is not None and now > self._deadline
 
 
 class EStopLatch:

@@ -197,6 +197,34 @@ def test_watchdog_is_idle_before_first_command():
         Watchdog(-1.0)
 
 
+def test_raising_the_watchdog_timeout_never_revives_an_expired_command():
+    """0.2 s timeout, fed at 1.0 s: expired from 1.2 s on; back to 0.5 s at 1.3 s (within 0.5 s
+    of the feed) it stays expired; a lower timeout brings the deadline forward; the next feed
+    runs under the new timeout."""
+    wd = Watchdog(0.2)
+    wd.feed(1.0)
+    assert wd.expired(1.25)
+    wd.timeout = 0.5
+    assert wd.expired(1.3) and wd.expired(1.45)
+    wd.feed(2.0)
+    assert not wd.expired(2.45) and wd.expired(2.51)
+    wd.feed(3.0)
+    wd.timeout = 0.1
+    assert not wd.expired(3.09) and wd.expired(3.11)
+    wd.timeout = 0.5
+    assert wd.expired(3.11)
+
+
+def test_supervisor_keeps_a_command_ended_by_the_watchdog_off_when_the_timeout_is_raised(
+        goergen):
+    sup = make_supervisor(goergen, command_timeout=0.2, sensing_current=0.02)
+    sup.command([0.3, 0.0, 0.0], 1.0)
+    np.testing.assert_allclose(sup.output(1.1, True), [0.3, 0.02, 0.02])
+    np.testing.assert_allclose(sup.output(1.25, True), [0.02, 0.02, 0.02])
+    sup.watchdog.timeout = 0.5
+    np.testing.assert_allclose(sup.output(1.3, True), [0.02, 0.02, 0.02])
+
+
 # lifecycle gating, enable, e-stop ----------------------------------------------------------
 def test_no_commanded_current_unless_active(goergen):
     sup = make_supervisor(goergen)
