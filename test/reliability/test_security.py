@@ -208,8 +208,12 @@ def test_driver_guard_parameters_tighten_at_runtime_but_never_weaken(ros_graph, 
           f'last command')
     assert 0.5 - 0.02 <= before, f'zeroed {before:.3f} s after the last command (0.5 s timeout)'
     assert 0.2 - 0.02 <= after < 0.45, f'zeroed {after:.3f} s after the last command (0.2 s)'
-    # restoring the start value is allowed, above it is not
+    # restoring the start value is allowed (at once: within 0.5 s of the last command, which
+    # the watchdog has ended and which must stay ended), above it is not
+    t_restore = time.monotonic()
     assert probe.set_param('/sma_driver', 'command_timeout', 0.5).successful
+    probe.hold(None, 0.5)
+    assert probe.max_effort(t_restore)[0] < 0.1, 'the ended command came back on w1'
     assert not probe.set_param('/sma_driver', 'command_timeout', 0.6).successful
     # a lower sensing current flows on the idle wires
     assert probe.set_param('/sma_driver', 'sensing_current', 0.01).successful
