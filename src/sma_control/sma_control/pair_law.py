@@ -13,7 +13,8 @@ uses exactly that, in three parts:
 2. **Inversion.** The state wanted is P* = g · P_table(θ*), the steady power of the branch the
    target is reached on (heating when the target grew, cooling when it shrank). The command
    I² R = P̂ + (P* − P̂) · τ / τ_r moves the model state to P* with the response time τ_r < τ
-   instead of τ: a boost while the wire is far from its target, the steady current once there,
+   instead of τ (a gentler τ_r for a step than for a moving target): a boost while the wire
+   is far from its target, the steady current once there,
    saturated between the pre-heat floor and the wire's limit. It needs no feedback and reacts to
    no delay: the delay between the command and the wire only shifts the response in time.
 3. **Corrections** against the self-sensed bending θ, once the model state is near its
@@ -77,7 +78,13 @@ class ThermalPairConfig:
     time_constant : float
         τ [s] of the wire; NaN = from the ``material`` block and the wire diameter.
     response_time : float
-        τ_r [s]: the model state reaches its target with this time constant.
+        τ_r [s]: the model state reaches its target with this time constant while the target
+        moves (it changed again within ``CATCH_HOLD`` of its last change: tracking).
+    hold_response_time : float
+        τ_r [s] for a step (a target changed after being held) and a held target; NaN = the
+        same as ``response_time``. A gentler end of the approach: samples and commands that
+        travel in bursts hold the falling boost current longer than the observer assumes, and
+        the extra heat is an overshoot the hysteresis keeps.
     trim_bandwidth : float
         ω_t [rad/s]: crossover of the trim loop; the trim's rate per radian of bending error
         is ω_t / θ_g at the target's operating point (θ_g = P / (dP/dθ), the bending per unit
@@ -111,6 +118,7 @@ class ThermalPairConfig:
 
     time_constant: float = float('nan')
     response_time: float = 0.15
+    hold_response_time: float = float('nan')
     trim_bandwidth: float = 2.0
     trim_deadband: float = 0.004
     trim_delay: float = 0.8
@@ -131,10 +139,19 @@ class ThermalPairConfig:
             'branch_error', 'catch_lead', 'straight', 'catch_rate', 'setpoint_lead'))
         if not self.response_time > 0.0:
             raise ControlConfigError('thermal_pair.response_time must be > 0 s')
+        if not (math.isnan(self.hold_response_time) or self.hold_response_time > 0.0):
+            raise ControlConfigError(f'thermal_pair.hold_response_time must be > 0 s (or NaN: '
+                                     f'response_time), got {self.hold_response_time!r}')
         lo, hi = self.trim_range
         if not (0.0 < lo <= 1.0 <= hi < math.inf):
             raise ControlConfigError(f'thermal_pair.trim_range must hold 1 within (0, inf), got '
                                      f'{self.trim_range!r}')
+
+    @property
+    def held_response_time(self) -> float:
+        """τ_r [s] at a held target (the trim loop's, for its margins)."""
+        return (self.response_time if math.isnan(self.hold_response_time)
+                else self.hold_response_time)
 
     @classmethod
     def from_description(cls, description: Any, raw: Mapping[str, Any] | None
@@ -262,7 +279,8 @@ class ThermalPairLaw:
         self._floor = float(floor)
         self._limits = (float(limits[0]), float(limits[1]))
         self._hold = float(hold_limit)
-        self._ratio = config.time_constant / config.response_time
+        self._ratios = (config.time_constant / config.response_time,
+                        config.time_constant / config.held_response_time)
         self.reset()
 
     def reset(self) -> None:
@@ -274,7 +292,9 @@ class ThermalPairLaw:
         self.heating_branch = True
         self._last_target = math.nan
         self._side = 0
-        self._held = 0.0           # s since the target or the side changed
+        self._held = 0.0           # s since the target, the side or a correction changed
+        self._age = math.inf       # s since the target or the side changed
+        self._moving = False       # the target changed again within CATCH_HOLD
         self._theta_f = math.nan   # low-passed sensed bending [rad]
         self._rate = 0.0           # its low-passed rate [rad/s]
 
@@ -350,6 +370,11 @@ class ThermalPairLaw:
             self.heating_branch = theta_sp > self._last_target
         self._last_target = theta_sp
         self._held = 0.0 if changed else self._held + max(dt, 0.0)
+        if changed:
+            self._moving = self._age <= CATCH_HOLD
+            self._age = 0.0
+        else:
+            self._age += max(dt, 0.0)
         k = 0 if side > 0 else 1
         p_hat = self.state[k]
         r = self._r[k]
@@ -366,7 +391,8 @@ class ThermalPairLaw:
         if not (math.isfinite(r) and r > 0.0 and math.isfinite(p_hat)):
             return self._floor, p_t, self.gain
         p_t = min(p_t, self._hold * self._hold * r)
-        u2 = (p_hat + (p_t - p_hat) * self._ratio) / r
+        tracking = self._moving and self._age <= CATCH_HOLD
+        u2 = (p_hat + (p_t - p_hat) * self._ratios[0 if tracking else 1]) / r
         lo = self._floor
         hi = self._limits[k]
         return math.sqrt(min(max(u2, lo * lo), hi * hi)), p_t, self.gain

@@ -510,9 +510,9 @@ def test_fish_pair_step_holds_without_limit_cycle(ros_graph, section, beta_deg, 
     ±0.5° of the target from 3.5 s after the step on, over the last 2 s of 8 s its mean within
     0.4° and its peak-to-peak below 0.5° (no limit cycle), the straight sections within 0.5°.
 
-    Measured through the graph (``benchmarks/bench_loop_graph.py``, 20 cases: s1 and s2, 10°
+    Measured through the graph (``benchmarks/bench_loop_graph.py``, 24 cases: s1 and s2, 10°
     and 20°, 0/10/30/50 ms, and two busy processes at 0 and 50 ms): settled (±0.5°) after
-    1.62-2.85 s, mean error 0.10-0.17°; the earlier resistance-PID law cycled with
+    1.85-3.10 s, mean error 0.09-0.16°; the earlier resistance-PID law cycled with
     11.8-23.0° peak-to-peak here."""
     d = load_robot('fish_3segment')
     drv, ctl = start_graph(ros_graph, 'fish_3segment', driver={'command_latency': latency})

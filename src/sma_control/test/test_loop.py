@@ -182,10 +182,10 @@ def test_fish_step_and_preheat_floor(fish, fish_steady_sensing, seed):
     settle, settle_1deg = settling(0.4), settling(1.0)
     print(f'20 deg step (seed {seed}): final {bend[-25:].mean():.2f} deg, peak '
           f'{bend.max():.2f} deg, settling 2 % {settle:.2f} s, 1 deg {settle_1deg:.2f} s')
-    # measured: final 19.88 / 19.91 deg, peak 19.88 / 19.91 deg, settling 2 % 1.60 / 1.60 s,
-    # 1 deg 1.36 s (seed 5 / 6): the model's approach from below, no overshoot; 0.1 s of it
-    # is the wait for the cold readings of the resistance scale
-    assert settle < 1.8
+    # measured: final 19.86 / 19.97 deg, peak 19.88 / 19.97 deg, settling 2 % 2.18 / 2.14 s,
+    # 1 deg 1.82 s (seed 5 / 6): the model's approach from below (hold_response_time 0.25 s),
+    # no overshoot; 0.1 s of it is the wait for the cold readings of the resistance scale
+    assert settle < 2.5 and settle_1deg < 2.0
     assert abs(bend[-25:].mean() - 20.0) < 0.4
     assert bend.max() < 20.4
     assert all(c == pytest.approx(0.05) for _, c in trace)     # antagonist at the 10 % floor

@@ -85,6 +85,30 @@ def test_inversion_moves_the_model_state_with_the_response_time():
     assert i == pytest.approx(math.sqrt(p_t / R), rel=1e-4)
 
 
+def test_a_step_uses_the_hold_response_time_and_a_moving_target_the_response_time():
+    """A target changed after being held (a step) moves the model state with
+    ``hold_response_time``; one changed again within 0.1 s of its last change (a moving target,
+    setpoints at 50 Hz) with ``response_time``; held again, the step's."""
+    lw = law(trim_bandwidth=0.0, response_time=0.1, hold_response_time=0.4)
+    hot = table()
+    lw.start((math.sqrt(0.8 / R), 0.0), (R, R))
+
+    def expected(target: float, tau_r: float) -> float:
+        p_hat = lw.state[0]
+        return math.sqrt((p_hat + (hot.power(target) - p_hat) * TAU / tau_r) / R)
+
+    want = expected(0.5, 0.4)
+    assert lw.command(+1, 0.5, math.nan, 0.005)[0] == pytest.approx(want, rel=1e-12)
+    lw.observe((want, 0.05), 0.005)
+    for _ in range(3):                                 # held 20 ms, then moved: tracking
+        lw.command(+1, 0.5, math.nan, 0.005)
+    want = expected(0.52, 0.1)
+    assert lw.command(+1, 0.52, math.nan, 0.005)[0] == pytest.approx(want, rel=1e-12)
+    for _ in range(25):                                # held 0.125 s: the step's again
+        i = lw.command(+1, 0.52, math.nan, 0.005)[0]
+    assert i == pytest.approx(expected(0.52, 0.4), rel=1e-12)
+
+
 def test_command_is_bounded_by_floor_and_limit():
     lw = law(trim_bandwidth=0.0)
     lw.start((0.0, 0.0), (R, R))
@@ -167,12 +191,13 @@ def test_trim_margins_against_a_frequency_sweep():
         assert gm == pytest.approx(1.0 / abs(loop[k180]), rel=1e-3)
     fish = load_robot('fish_3segment')
     cfg = ThermalPairConfig.from_description(fish, fish.block('control')['thermal_pair'])
-    pm, gm, _ = trim_margins(cfg.trim_bandwidth, cfg.response_time, 0.05 + 0.03)
+    pm, gm, _ = trim_margins(cfg.trim_bandwidth, cfg.held_response_time, 0.05 + 0.03)
     assert pm >= 45.0 and gm >= 3.0, (pm, gm)
 
 
 @pytest.mark.parametrize('raw, match', [
     ({'response_time': 0.0}, 'response_time'),
+    ({'hold_response_time': -0.1}, 'hold_response_time'),
     ({'trim_bandwidth': -1.0}, 'trim_bandwidth'),
     ({'trim_range': [1.2, 2.0]}, 'trim_range'),
     ({'gain': 2.0}, 'unknown keys'),
