@@ -20,7 +20,8 @@ from typing import Any, Mapping
 from .errors import ControlConfigError
 from .types import WireMode
 
-__all__ = ['PreheatConfig', 'WirePreheater']
+__all__ = ['PreheatConfig', 'WirePreheater', 'cooling_limited_frequency',
+           'floor_temperature_rise']
 
 
 @dataclass(frozen=True)
@@ -151,3 +152,36 @@ class WirePreheater:
             frac = cfg.ramp_start_fraction + (1.0 - cfg.ramp_start_fraction) * t / cfg.ramp_time
             return max(frac * target, floor), WireMode.RAMP
         return max(target, floor), WireMode.ACTIVE
+
+
+def floor_temperature_rise(current: float, resistance: float, convection: float,
+                           diameter: float, length: float) -> float:
+    """Steady warming [K] of a wire held at ``current`` [A]: I²R over its convective
+    conductance h·π·d·ℓ (``resistance`` [Ω], ``convection`` h [W/(m² K)], ``diameter`` d [m],
+    ``length`` ℓ [m] the installed length of all its strands together)."""
+    conductance = convection * math.pi * diameter * length
+    if not conductance > 0.0:
+        raise ControlConfigError(f'a wire needs convection, diameter and length > 0, got '
+                                 f'{convection!r}, {diameter!r}, {length!r}')
+    return current * current * resistance / conductance
+
+
+def cooling_limited_frequency(peak_temperature: float, martensite_start: float,
+                              ambient: float, time_constant: float,
+                              floor_rise: float = 0.0) -> float:
+    """Highest frequency [Hz] an antagonistic pair can follow, bounded by passive cooling.
+
+    Each wire has half a period, while the other pulls, to cool from its ``peak_temperature``
+    [K] back to ``martensite_start`` M_s [K], where it gives way to the antagonist: first
+    order towards ambient + ``floor_rise`` [K] (the pre-heat floor keeps it that much warmer)
+    with ``time_constant`` τ [s], t = τ ln((T_peak − T_∞)/(M_s − T_∞)), f = 1 / (2 t).
+    Pre-heating cannot shorten it (its floor lengthens it); only a lower peak does.
+    inf if the peak is not above M_s; 0 if the floor keeps the wire above M_s.
+    """
+    t_inf = ambient + floor_rise
+    if peak_temperature <= martensite_start:
+        return math.inf
+    if martensite_start <= t_inf:
+        return 0.0
+    t_cool = time_constant * math.log((peak_temperature - t_inf) / (martensite_start - t_inf))
+    return 1.0 / (2.0 * t_cool)

@@ -21,7 +21,8 @@ from sma_control.calibration import (calibration_currents, fit_bending_maps, fit
 from sma_control.errors import SetpointError
 from sma_control.feedforward import preset_times
 from sma_control.loop import ControlLoop, LoopConfig, calibration_path
-from sma_control.preheat import PreheatConfig
+from sma_control.pair_law import wire_time_constant
+from sma_control.preheat import PreheatConfig, cooling_limited_frequency, floor_temperature_rise
 from sma_control.self_sensing import SelfSensing, WireMap, heat_state, paper_bending_maps
 from sma_control.types import WireMode
 from sma_kinematics.robot_description import load_robot
@@ -296,10 +297,11 @@ def test_fish_pair_strains_follow_the_measured_sample(fish, fish_steady_sensing)
 
 
 def sine_amplitude_ratio(fish, sensing, preheat: PreheatConfig, frequency: float,
-                         amplitude: float, seed: int = 3) -> float:
+                         amplitude: float, seed: int = 3) -> tuple[float, float]:
     """Amplitude ratio of the head segment's true central angle to a sinusoidal command
     κℓ = amplitude·sin(2πft) [rad] (both wires take turns), fitted over three periods after
-    max(2 s, one period) of settling."""
+    max(2 s, one period) of settling, and the hottest temperature [K] its wires reached
+    there."""
     cfg = replace(LoopConfig.from_description(fish, sensing=sensing, thermal_pair=None),
                   preheat=preheat)
     loop = ControlLoop(fish, cfg)
@@ -308,6 +310,7 @@ def sine_amplitude_ratio(fish, sensing, preheat: PreheatConfig, frequency: float
     w = 2.0 * math.pi * frequency
     settle = max(2.0, 1.0 / frequency)
     ts, ys = [], []
+    peak = -math.inf
     for k in range(int(round((settle + 3.0 / frequency) / DT))):
         t = k * DT
         loop.set_section_setpoint('s1', amplitude * math.sin(w * t) / length)
@@ -315,12 +318,14 @@ def sine_amplitude_ratio(fish, sensing, preheat: PreheatConfig, frequency: float
         out = loop.update(m.resistance, m.current, DT, sim.time)
         sim.step(out.currents, DT)
         if t >= settle:
+            truth = sim.truth()
             ts.append(t)
-            ys.append(sim.truth().arcs[0].kappa * length)
+            ys.append(truth.arcs[0].kappa * length)
+            peak = max(peak, float(np.max(truth.temperature[:2])))
     t = np.array(ts)
     basis = np.stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)], 1)
     c, *_ = np.linalg.lstsq(basis, np.array(ys), rcond=None)
-    return math.hypot(c[0], c[1]) / amplitude
+    return math.hypot(c[0], c[1]) / amplitude, peak
 
 
 @pytest.mark.timeout(240)
@@ -341,16 +346,31 @@ def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_s
 
     Asserted: the -3 dB band (first crossing of 0.707) is the same either way; the upper edge
     of the band (last frequency at 0.707 or above) is higher with pre-heating; at 0.6 Hz the
-    amplitude with pre-heating is more than twice that without."""
+    amplitude with pre-heating is more than twice that without; with pre-heating the band
+    ends within 10 % of the cooling limit (half a period of passive cooling from the wires'
+    peak temperature to M_s), without it short of that by more than 10 %."""
     freqs = np.array([0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65])   # Hz
     amplitude = math.radians(20.0)
     preheat = LoopConfig.from_description(fish, load_calibration=False).preheat
     half = 1.0 / math.sqrt(2.0)
-    ratios, first, upper = {}, {}, {}
+    ratios, first, upper, bound = {}, {}, {}, {}
+    material = fish.block('material')
+    wire = fish.wires[0]
+    tau = wire_time_constant(material['density'], material['specific_heat'], wire.diameter,
+                             material['convection_coefficient'], wire.prestrain)
     for name, cfg in (('preheat', preheat), ('off', PreheatConfig(enabled=False))):
-        ratio = np.array([sine_amplitude_ratio(fish, fish_steady_sensing, cfg, f, amplitude)
-                          for f in freqs])
+        runs = [sine_amplitude_ratio(fish, fish_steady_sensing, cfg, f, amplitude)
+                for f in freqs]
+        ratio = np.array([r for r, _ in runs])
         ratios[name] = ratio
+        # the cooling bound at the hottest the wires got near the band's end (0.55-0.65 Hz)
+        floor = cfg.floor_fraction * cfg.reference_current if cfg.enabled else 0.02
+        rise = floor_temperature_rise(floor, 12.5, material['convection_coefficient'],
+                                      wire.diameter, wire.length * wire.strands)
+        peak = max(p for f, (_, p) in zip(freqs, runs) if f >= 0.55)
+        bound[name] = (cooling_limited_frequency(peak, material['martensite_start'],
+                                                 fish.block('physics')['ambient_temperature'],
+                                                 tau, rise), peak, rise)
         below = np.flatnonzero(ratio < half)
         above = np.flatnonzero(ratio >= half)
         assert below.size and below[0] > 0 and above[-1] < freqs.size - 1, (name, ratio)
@@ -361,6 +381,7 @@ def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_s
     print('-3 dB bandwidth, first crossing [Hz]:', first,
           'ratio', first['preheat'] / first['off'])
     print('upper edge of the band [Hz]:', upper, 'ratio', upper['preheat'] / upper['off'])
+    print('cooling bound [Hz] (peak K, floor rise K):', bound)
     # measured (seed 3): with pre-heating 0.96 (0.35 Hz) .. 0.74, 0.65 (0.5 Hz), 0.80, 0.70
     # (0.6 Hz), 0.53; without 1.13 .. 0.89, 0.61 (0.5 Hz), 0.56, 0.25 (0.6 Hz), 0.02. First
     # crossing 0.469 / 0.483 Hz (ratio 0.97); upper edge 0.595 / 0.483 Hz (ratio 1.23). The
@@ -371,6 +392,12 @@ def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_s
     assert upper['preheat'] / upper['off'] > 1.15
     at_06 = int(np.flatnonzero(np.isclose(freqs, 0.6))[0])
     assert ratios['preheat'][at_06] > 2.0 * ratios['off'][at_06]
+    # the cooling limit (preheat.cooling_limited_frequency at the wires' own peak temperature,
+    # M_s unstressed): measured 0.573 Hz from 343.7 K with the 1.5 K floor, 0.599 Hz from
+    # 343.9 K without. Pre-heated, the band ends at it (0.596 Hz: 4 % past it, the
+    # antagonist's pull raises M_s by sigma/C_M); without pre-heating 20 % short of it
+    assert abs(upper['preheat'] / bound['preheat'][0] - 1.0) < 0.1, (upper, bound)
+    assert upper['off'] < 0.9 * bound['off'][0], (upper, bound)
 
 
 # tendril, feed-forward ----------------------------------------------------------------------

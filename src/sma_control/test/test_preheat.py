@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 from sma_control.errors import ControlConfigError
-from sma_control.preheat import PreheatConfig, WirePreheater
+from sma_control.preheat import (PreheatConfig, WirePreheater, cooling_limited_frequency,
+                                 floor_temperature_rise)
 from sma_control.types import WireMode
 
 DT = 0.01
@@ -55,3 +59,46 @@ def test_bad_numbers_and_unknown_keys_are_rejected():
         PreheatConfig(floor_fraction=1.5)
     with pytest.raises(ControlConfigError, match='pulse_ms'):
         PreheatConfig.from_mapping({'pulse_ms': 150})
+
+
+def test_floor_temperature_rise_is_the_simulated_wires():
+    """fish_3segment: a wire held at the 50 mA floor in the simulator warms by what the energy
+    balance gives from its measured resistance (two strands of 87 mm, 150 µm, h 250)."""
+    from sma_kinematics.robot_description import load_robot
+    from sma_sim_hw.robot_sim import RobotSim
+    fish = load_robot('fish_3segment')
+    sim = RobotSim(fish, seed=1)
+    currents = np.zeros(len(fish.wires))
+    currents[0] = 0.05
+    for _ in range(10000):
+        sim.step(currents, 0.001)
+    measured = float(sim.truth().temperature[0]) - fish.block('physics')['ambient_temperature']
+    wire, material = fish.wires[0], fish.block('material')
+    r = float(sim.measure().resistance[0])
+    rise = floor_temperature_rise(0.05, r, material['convection_coefficient'], wire.diameter,
+                                  wire.length * wire.strands)
+    assert rise == pytest.approx(measured, rel=0.05), (rise, measured)
+    assert 1.3 < rise < 1.7
+
+
+def test_cooling_limited_frequency_is_half_a_period_of_passive_cooling():
+    """Against an independent integration of τ dT/dt = T_∞ − T from the peak to M_s."""
+    from scipy.integrate import solve_ivp
+    tau, peak, m_s, ambient, rise = 0.757, 341.15, 310.15, 293.15, 1.5
+
+    def at_ms(t, y):
+        return y[0] - m_s
+    at_ms.terminal = True
+    sol = solve_ivp(lambda t, y: [(ambient + rise - y[0]) / tau], (0.0, 10.0), [peak],
+                    events=at_ms, rtol=1e-10, atol=1e-10)
+    t_cool = float(sol.t_events[0][0])
+    f = cooling_limited_frequency(peak, m_s, ambient, tau, rise)
+    assert f == pytest.approx(1.0 / (2.0 * t_cool), rel=1e-6)
+    assert f < cooling_limited_frequency(peak, m_s, ambient, tau)      # the floor lowers it
+    assert cooling_limited_frequency(m_s - 1.0, m_s, ambient, tau) == math.inf
+    assert cooling_limited_frequency(peak, m_s, ambient, tau, m_s - ambient) == 0.0
+
+
+def test_floor_temperature_rise_refuses_a_wire_without_surface():
+    with pytest.raises(ControlConfigError, match='diameter'):
+        floor_temperature_rise(0.05, 12.5, 250.0, 0.0, 0.174)
