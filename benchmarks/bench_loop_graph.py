@@ -226,6 +226,11 @@ def run_case(args: argparse.Namespace, delay: float, section: str | None,
         err = np.hypot(CIRCLE_ALPHA * np.cos(phi_set) - alpha_true * np.cos(phi_true),
                        CIRCLE_ALPHA * np.sin(phi_set) - alpha_true * np.sin(phi_true))
         rms = math.degrees(float(np.sqrt(np.mean(err ** 2))))
+        if args.trace:
+            np.savetxt(f'{args.trace}-{delay * 1e3:.0f}ms.csv', np.column_stack(
+                [ts, np.degrees(alpha_true), np.degrees(phi_set), np.degrees(phi_true),
+                 np.degrees(err)]), delimiter=',', fmt='%.5f',
+                header='t [s], alpha_true [deg], phi_set [deg], phi_true [deg], error [deg]')
         return (f'circle delay {delay * 1e3:4.0f} ms jitter {args.jitter * 1e3:3.0f} ms load '
                 f'{args.load}: bending-vector RMS {rms:.2f} deg (central angle), max '
                 f'{math.degrees(float(err.max())):.2f} deg, {ts.size} samples')
@@ -256,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--circle', action='store_true', help='the Goergen tip circle')
     p.add_argument('--swim', action='store_true', help='the fish swim pattern')
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--trace', metavar='PREFIX',
+                   help='circle: write the judged samples to PREFIX-<delay>ms.csv')
     p.add_argument('--domain', type=int, default=DEFAULT_DOMAIN)
     args = p.parse_args(argv)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

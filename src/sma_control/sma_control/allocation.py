@@ -150,4 +150,4 @@ def passive_limit_factor(passive_strain: float, strain_limit: float, margin: flo
         return 1.0
     if margin <= 0.0:
         return 1.0 if passive_strain < strain_limit else 0.0
-    return float(np.clip((strain_limit - passive_strain) / margin, 0.0, 1.0))
+    return min(max((strain_limit - passive_strain) / margin, 0.0), 1.0)

@@ -938,7 +938,7 @@ class ControlLoop:
         """Current of wire j for PID output u [A above the onset current] via pre-heating."""
         cfg = self.config
         floor = cfg.preheat.floor
-        target = float(np.clip(cfg.onset_current + u, floor, self._max[j]))
+        target = min(max(cfg.onset_current + u, floor), float(self._max[j]))
         return self._pre[j].update(active, target, dt, in_use=True)
 
     def _wire_plan(self, i: int, plan: _Plan, r: NDArray, dt: float, out: NDArray,
@@ -1186,8 +1186,9 @@ class ControlLoop:
         for i, idx in enumerate(self._wires_of):
             if not np.all(np.isfinite(eps[idx])):
                 arcs[i] = None
-        thetas = self._pair_bending.bending(eps)
-        thetas.update(self._pair_theta)          # sections with bending maps: from the sample
+        # sections with bending maps: from the sample; the others from the strains
+        thetas = (dict(self._pair_theta) if len(self._pair_theta) == len(self._pair_bending.pairs)
+                  else {**self._pair_bending.bending(eps), **self._pair_theta})
         for i, theta in thetas.items():
             sec = self.description.sections[i]
             arcs[i] = Arc(theta / sec.length, 0.0, sec.length) if math.isfinite(theta) else None

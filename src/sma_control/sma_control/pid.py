@@ -191,8 +191,8 @@ class Pid:
         self._integral = 0.0
         self._filtered = math.nan       # filtered derivative signal (NaN: no history yet)
         start = 0.0 if output is None else output
-        self._last_output = float(np.clip(start, self.config.output_min,
-                                          self.config.output_max))
+        self._last_output = min(max(float(start), self.config.output_min),
+                                self.config.output_max)
         self._initial_output = None if output is None else self._last_output
         self._started = False
         self._last_setpoint = math.nan

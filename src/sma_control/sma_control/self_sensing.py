@@ -228,6 +228,14 @@ class WireMap:
         out = np.clip(out, self.strain_range[0], self.strain_range[1])
         return out.reshape(r.shape)
 
+    def strain_of(self, resistance: float, current: float = 0.0, heating: bool = True,
+                  heat: float | None = None) -> float:
+        """:meth:`strain` [1] of one sample as a float (plain-float arithmetic for the
+        ``table``, ``linear`` and ``thermal`` kinds: the control loop's path)."""
+        if self.kind in ('table', 'linear', 'thermal'):
+            return self._scalar_strain(resistance, current, heat)
+        return float(self.strain(resistance, current, heating, heat))
+
     def _scalar_strain(self, resistance: float, current: float, heat: float | None = None
                        ) -> float:
         """:meth:`strain` of one sample of a ``table``, ``linear`` or ``thermal`` map [1]
@@ -482,8 +490,8 @@ class SelfSensing:
                 power = i_j * i_j * r_j if math.isfinite(r_j) else 0.0
                 st['heat'][j] += -math.expm1(-dt / m.time_constant) * (power - st['heat'][j])
             if math.isfinite(r[j]):
-                out[j] = float(m.strain(r[j], i_j, bool(st['heating'][j]),
-                                        heat=st['heat'][j] if m.kind == 'thermal' else None))
+                out[j] = m.strain_of(float(r[j]), float(i_j), bool(st['heating'][j]),
+                                     float(st['heat'][j]) if m.kind == 'thermal' else None)
         return out
 
     # persistence ---------------------------------------------------------------------------
@@ -620,8 +628,8 @@ class PairBending:
                     and ids[plus] in bending_maps and ids[minus] in bending_maps:
                 r = np.asarray(resistance, dtype=float)
                 c = np.abs(np.asarray(current, dtype=float))
-                read = [float(bending_maps[ids[k]].strain(r[k], c[k])) if math.isfinite(r[k])
-                        else math.nan for k in (plus, minus)]
+                read = [bending_maps[ids[k]].strain_of(float(r[k]), float(c[k]))
+                        if math.isfinite(r[k]) else math.nan for k in (plus, minus)]
                 if c[plus] > 1.5 * c[minus]:
                     theta, sign = read[0], 1.0
                 elif c[minus] > 1.5 * c[plus]:
