@@ -6,8 +6,9 @@
 For every rate and executor it starts ``ros2 run sma_driver driver`` (sim backend,
 ``publish_rate`` = rate, ``executor`` = single|events) and ``ros2 run sma_control controller``
 (``control_rate`` = rate x ``--control-rate-factor``, the same ``executor``) as processes,
-gives the controller a resistance setpoint on the first wire so that it is actively
-controlling, and measures for ``--duration`` seconds:
+gives the controller a setpoint so that it is actively controlling (goergen_3wire: a
+resistance setpoint on w1; fish_3segment: β = 10° on s1 through ``setpoint/sections``, the
+other sections straight: the fish's thermal pair law), and measures for ``--duration`` seconds:
 
 * **loop latency**: driver sample stamp (``wire_states.header.stamp``) -> the controller's
   output for that sample, received by the middleware here (``received_timestamp`` of the
@@ -29,6 +30,7 @@ stays on loopback (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``) in domain ``--do
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import struct
@@ -41,9 +43,23 @@ from typing import Any
 import numpy as np
 
 DEFAULT_DOMAIN = 105
-SETPOINT = {'goergen_3wire': ('w1', 6.95), 'fish_3segment': ('s1_left', 12.3)}
 CLK_TCK = os.sysconf('SC_CLK_TCK')
 STAMP = struct.Struct('<iI')      # builtin_interfaces/Time in little-endian CDR
+FISH_BETA = math.radians(10.0)    # rad, the fish's s1 setpoint (the fish paper's β)
+
+
+def setpoint(robot: str) -> tuple[str, list[str], list[float]] | None:
+    """(topic, joint names, positions) that keep ``robot``'s controller working: w1 of
+    goergen_3wire at 6.95 Ω; fish_3segment's s1 at β = 10° (κ = 2β/ℓ), s2 and s3 straight."""
+    if robot == 'goergen_3wire':
+        return 'setpoint/wires', ['w1'], [6.95]
+    if robot == 'fish_3segment':
+        from sma_kinematics.robot_description import load_robot
+        d = load_robot(robot)
+        return ('setpoint/sections', [f'{s}/kappa' for s in d.section_ids],
+                [2.0 * FISH_BETA / d.section(s).length if s == 's1' else 0.0
+                 for s in d.section_ids])
+    return None
 
 
 def _exe(package: str, name: str) -> str:
@@ -78,7 +94,8 @@ class Observer:
         node.create_subscription(JointState, 'wire_strain', self._on_output, qos, raw=True)
         node.create_subscription(Float64MultiArray, 'current_command', self._on_command, qos,
                                  raw=True)
-        self.pub = node.create_publisher(JointState, 'setpoint/wires', 10)
+        self.pubs = {topic: node.create_publisher(JointState, topic, 10)
+                     for topic in ('setpoint/wires', 'setpoint/sections')}
 
     @staticmethod
     def _ns(raw: bytes) -> int:
@@ -139,7 +156,7 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
     spinner = SingleThreadedExecutor(context=context)
     spinner.add_node(node)
     obs = Observer(node)
-    wire, target = SETPOINT.get(args.robot, (None, None))
+    target = setpoint(args.robot)
     try:
         def spin(seconds: float) -> None:
             end = time.monotonic() + seconds
@@ -149,8 +166,9 @@ def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) ->
         obs.recording = obs.sampling = True
         deadline = time.monotonic() + 30.0
         while len(obs.outputs) < 50 and time.monotonic() < deadline:
-            if wire is not None:
-                obs.pub.publish(JointState(name=[wire], position=[target]))
+            if target is not None:
+                topic, names, positions = target
+                obs.pubs[topic].publish(JointState(name=names, position=positions))
             spin(0.1)
         if len(obs.outputs) < 50:
             raise RuntimeError(f'{rate:g} Hz/{executor}: the loop did not start (see {log_dir})')
