@@ -4,6 +4,7 @@
 [--angles 10 20] [--delays 0 0.01 0.03 0.05] [--jitter 0] [--load 0] [--seconds 6]``
 ``python benchmarks/bench_loop_graph.py --robot goergen_3wire --circle [--delays 0 0.03]``
 ``python benchmarks/bench_loop_graph.py --swim [--delays 0 0.03]``
+``python benchmarks/bench_loop_graph.py --mismatch all [--delays 0 0.05]``
 
 For every case it starts ``ros2 run sma_driver driver`` (sim backend, 200 Hz, the link's
 ``command_latency`` = delay and ``jitter``) and ``ros2 run sma_control controller`` (its
@@ -20,6 +21,10 @@ two cores, and judges the loop on the simulator's truth (``sim/sections``):
   (s2) and the tail setpoints re-sent at 50 Hz, the head held straight; from 4 s to 12 s per
   segment the amplitude ratio and the phase of the fitted fundamental against the command,
   and the RMS of beta against it.
+* fish with model mismatch (``--mismatch``): the same steps on a simulator whose physics
+  differ (``bench_pair_law.MISMATCH``: convection +-30 %, resistivities +-10 %, transformation
+  temperatures +-5 K, backbone modulus +-20 %), given to the driver as its robot file, while
+  the controller keeps the shipped description and calibration.
 * goergen circle (``--circle``): the tip circle of the demo, central angle alpha = kappa l =
   15 deg turning at 0.05 Hz; after 5 s of run-in, the RMS over one revolution of the
   bending-vector error |alpha (cos phi, sin phi) - alpha_true (cos phi_true, sin phi_true)|.
@@ -151,13 +156,41 @@ def swim_figures(t: np.ndarray, beta: np.ndarray, sections: list[str], delay: fl
             f'{args.load}: ' + '; '.join(cells))
 
 
+def mismatched_robot_file(robot: str, changes: dict[str, tuple[str, float]], path: str
+                          ) -> str:
+    """Write ``robot``'s description with its physics changed (``bench_pair_law.MISMATCH``
+    form: ``material`` keys and ``backbone.modulus``, scaled or shifted) to ``path``; the
+    simulated robot of the driver, while the controller keeps the shipped description and
+    calibration."""
+    import yaml
+    from sma_kinematics.robot_description import robot_description_path
+
+    raw = yaml.safe_load(robot_description_path(robot).read_text(encoding='utf-8'))
+
+    def changed(value: float, how: tuple[str, float]) -> float:
+        kind, amount = how
+        return float(value) * amount if kind == 'scale' else float(value) + amount
+
+    for key, how in changes.items():
+        if key.startswith('backbone.'):
+            field = key.split('.', 1)[1]
+            for sec in raw['sections']:         # new dicts: anchored sections share theirs
+                sec['backbone'] = dict(sec['backbone'],
+                                       **{field: changed(sec['backbone'][field], how)})
+        else:
+            raw['material'] = dict(raw['material'], **{key: changed(raw['material'][key], how)})
+    with open(path, 'w', encoding='utf-8') as f:
+        yaml.safe_dump(raw, f, sort_keys=False)
+    return path
+
+
 def run_case(args: argparse.Namespace, delay: float, section: str | None,
-             angle_deg: float | None) -> str:
+             angle_deg: float | None, sim_robot: str | None = None) -> str:
     import rclpy
     from sma_kinematics.robot_description import load_robot
     d = load_robot(args.robot)
     driver = _start('sma_driver', 'driver', {
-        'robot': args.robot, 'publish_rate': 200.0, 'command_latency': delay,
+        'robot': sim_robot or args.robot, 'publish_rate': 200.0, 'command_latency': delay,
         'jitter': args.jitter, 'seed': args.seed})
     controller = _start('sma_control', 'controller', {'robot': args.robot})
     load = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
@@ -261,6 +294,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument('--circle', action='store_true', help='the Goergen tip circle')
     p.add_argument('--swim', action='store_true', help='the fish swim pattern')
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--mismatch', nargs='+', metavar='CASE',
+                   help="fish steps on a simulator whose physics differ (the driver's robot "
+                        "file; the controller keeps the shipped one): cases of "
+                        "bench_pair_law.MISMATCH, e.g. 'convection +30 %%', or 'all'")
     p.add_argument('--trace', metavar='PREFIX',
                    help='circle: write the judged samples to PREFIX-<delay>ms.csv')
     p.add_argument('--domain', type=int, default=DEFAULT_DOMAIN)
@@ -268,6 +305,23 @@ def main(argv: list[str] | None = None) -> int:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['ROS_DOMAIN_ID'] = str(args.domain)
     os.environ.pop('ROS_STATIC_PEERS', None)
+    if args.mismatch:
+        import tempfile
+        from bench_pair_law import MISMATCH
+        names = list(MISMATCH) if args.mismatch == ['all'] else args.mismatch
+        unknown = [n for n in names if n not in MISMATCH]
+        if unknown:
+            p.error(f'unknown mismatch cases {unknown!r}; cases: {list(MISMATCH)!r}')
+        with tempfile.TemporaryDirectory() as tmp:
+            for k, name in enumerate(names):
+                sim_robot = mismatched_robot_file(args.robot, MISMATCH[name],
+                                                  f'{tmp}/sim_{k}.yaml')
+                for delay in args.delays:
+                    for section in args.sections:
+                        for angle in args.angles:
+                            print(f'{name:20s} ' + run_case(args, delay, section, angle,
+                                                            sim_robot), flush=True)
+        return 0
     for delay in args.delays:
         if args.circle or args.swim:
             print(run_case(args, delay, None, None), flush=True)
