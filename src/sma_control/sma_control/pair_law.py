@@ -369,11 +369,11 @@ class ThermalPairLaw:
         elif changed and not math.isnan(self._last_target):
             self.heating_branch = theta_sp > self._last_target
         self._last_target = theta_sp
-        self._held = 0.0 if changed else self._held + max(dt, 0.0)
         if changed:
             self._moving = self._age <= CATCH_HOLD
-            self._age = 0.0
+            self._held = self._age = 0.0
         else:
+            self._held += max(dt, 0.0)
             self._age += max(dt, 0.0)
         k = 0 if side > 0 else 1
         p_hat = self.state[k]

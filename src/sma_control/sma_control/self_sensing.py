@@ -203,8 +203,8 @@ class WireMap:
                 and np.ndim(current) == 0 and (heat is None or np.ndim(heat) == 0):
             # one sample (the control loop's case): the same interpolation without the
             # array machinery, ~20x cheaper per call
-            return np.array(self._scalar_strain(float(r), float(current),
-                                                None if heat is None else float(heat)))
+            return np.array(self.strain_of(float(r), float(current), bool(heating),
+                                           None if heat is None else float(heat)))
         if self.kind == 'thermal':
             h = (np.asarray(current, dtype=float) ** 2 * r if heat is None
                  else np.asarray(heat, dtype=float))

@@ -23,7 +23,8 @@ from sma_control.feedforward import preset_times
 from sma_control.loop import ControlLoop, LoopConfig, calibration_path
 from sma_control.pair_law import wire_time_constant
 from sma_control.preheat import PreheatConfig, cooling_limited_frequency, floor_temperature_rise
-from sma_control.self_sensing import SelfSensing, WireMap, heat_state, paper_bending_maps
+from sma_control.self_sensing import (FISH_REST_RESISTANCE, SelfSensing, WireMap, heat_state,
+                                      paper_bending_maps)
 from sma_control.types import WireMode
 from sma_kinematics.robot_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
@@ -364,8 +365,10 @@ def test_fish_tracking_bandwidth_with_and_without_preheating(fish, fish_steady_s
         ratio = np.array([r for r, _ in runs])
         ratios[name] = ratio
         # the cooling bound at the hottest the wires got near the band's end (0.55-0.65 Hz)
-        floor = cfg.floor_fraction * cfg.reference_current if cfg.enabled else 0.02
-        rise = floor_temperature_rise(floor, 12.5, material['convection_coefficient'],
+        floor = (cfg.floor_fraction * cfg.reference_current if cfg.enabled
+                 else LoopConfig.from_description(fish, load_calibration=False).sensing_current)
+        rise = floor_temperature_rise(floor, FISH_REST_RESISTANCE,
+                                      material['convection_coefficient'],
                                       wire.diameter, wire.length * wire.strands)
         peak = max(p for f, (_, p) in zip(freqs, runs) if f >= 0.55)
         bound[name] = (cooling_limited_frequency(peak, material['martensite_start'],
