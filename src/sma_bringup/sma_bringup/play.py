@@ -22,7 +22,8 @@ from typing import Any, Sequence
 import yaml
 
 from sma_bringup.bag import qos as bq
-from sma_bringup.bag.errors import BagError
+from sma_bringup.bag import selection
+from sma_bringup.bag.errors import BagError, MessageDefinitionError
 from sma_bringup.bag.reader import BagReader
 from sma_bringup.bag.schedule import PlaybackSchedule
 from sma_bringup.record import split_ros_args
@@ -70,10 +71,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _absolute(name: str) -> str:
-    return name if name.startswith('/') else '/' + name
-
-
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     """Parse and check the arguments (argparse exits 2 with a one-line reason)."""
     parser = build_parser()
@@ -90,7 +87,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         src, sep, dst = item.partition(':=')
         if not sep or not src or not dst:
             parser.error(f'--remap items must be FROM:=TO, got {item!r}')
-        remaps[_absolute(src)] = _absolute(dst)
+        remaps[src] = dst
     args.remaps = remaps
     overrides: dict[str, dict[str, Any]] = {}
     try:
@@ -103,11 +100,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                 parser.error(f'{str(args.qos_profile_overrides_path)!r} must map topics to '
                              f'QoS policies')
             for topic, item in doc.items():
-                overrides.setdefault(_absolute(str(topic)), {}).update(
+                overrides.setdefault(selection.absolute(str(topic)), {}).update(
                     bq.override_from_mapping(str(topic), item))
         for text in args.qos_override:
             topic, fields = bq.parse_override(text)
-            overrides.setdefault(_absolute(topic), {}).update(fields)
+            overrides.setdefault(selection.absolute(topic), {}).update(fields)
         for fields in overrides.values():
             bq.apply_override(bq.QosProfile(), fields)
     except BagError as exc:
@@ -160,12 +157,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         reader = BagReader(args.bag)
-        topics = reader.topics
-        wanted = sorted(topics) if args.topics is None else [_absolute(t) for t in args.topics]
-        unknown = [t for t in wanted if t not in topics]
-        if unknown:
-            raise BagError(f'bag {str(args.bag)!r} has no topic {unknown[0]!r}; it has '
-                           f'{sorted(topics)!r}')
+        chosen, warnings = selection.select(reader.metadata.topics, args.topics, args.remaps,
+                                            args.qos_overrides)
         start = reader.start_time + int(round(args.start_offset * 1e9))
         if args.start_offset and start > reader.end_time:
             raise BagError(f'--start-offset {args.start_offset!r} s is beyond the bag\'s '
@@ -173,6 +166,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BagError as exc:
         print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
         return 2
+    for text in warnings:
+        print(f'[{PROG}] warning: {text}', file=sys.stderr)
 
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -191,20 +186,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         node = rclpy.create_node(args.node_name, enable_rosout=False,
                                  start_parameter_services=False)
         publishers: dict[str, Any] = {}
-        for name in wanted:
-            info = topics[name]
-            profile, warnings = bq.adapt_offer_to_recorded_offers(info.offered_qos_profiles)
-            for text in warnings:
-                print(f'[{PROG}] warning: {name}: {text}', file=sys.stderr)
-            out = args.remaps.get(name, name)
-            for key in (name, out):
-                if key in args.qos_overrides:
-                    profile = bq.apply_override(profile, args.qos_overrides[key])
-            publishers[name] = node.create_publisher(message_class(info.type), out,
-                                                     to_rclpy(profile))
-            print(f'[{PROG}] {name} -> {out} [{info.type}] ({profile.reliability}, '
-                  f'{profile.durability}, depth {profile.depth}), '
-                  f'{info.message_count} messages', flush=True)
+        for topic in chosen:
+            try:
+                msg_type = message_class(topic.info.type)
+            except MessageDefinitionError as exc:
+                # rosbag2's player skips such a topic with this warning and plays the rest
+                print(f"[{PROG}] warning: Ignoring a topic '{topic.name}', reason: {exc}",
+                      file=sys.stderr, flush=True)
+                continue
+            publishers[topic.name] = node.create_publisher(msg_type, topic.out,
+                                                           to_rclpy(topic.profile))
+            profile = topic.profile
+            print(f'[{PROG}] {topic.name} -> {topic.out} [{topic.info.type}] '
+                  f'({profile.reliability}, {profile.durability}, depth {profile.depth}), '
+                  f'{topic.info.message_count} messages', flush=True)
+        if not publishers:
+            raise BagError(f'none of the {len(chosen)} topic(s) to play has an installed '
+                           f'message type')
+        wanted = list(publishers)
         clock_pub = None
         if args.clock is not None:
             clock_pub = node.create_publisher(

@@ -19,6 +19,10 @@ class BagWriteError(BagError, OSError):
     """A bag cannot be created or written (directory exists, disk full, closed writer)."""
 
 
+class BagTopicError(BagError, LookupError):
+    """A topic named on the command line (``--topics``, ``--remap``, ...) is not in the bag."""
+
+
 class QosError(BagError, ValueError):
     """A QoS profile or a QoS override is malformed."""
 

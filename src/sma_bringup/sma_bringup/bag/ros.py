@@ -65,14 +65,19 @@ def _known(policy: str) -> str:
     return 'system_default' if policy == 'unknown' else policy
 
 
+#: Interface kinds whose types are recorded as topics: messages, service events
+#: (``pkg/srv/Type_Event`` on ``<service>/_service_event``) and action topics.
+INTERFACE_KINDS = ('msg', 'srv', 'action')
+
+
 def message_class(type_name: str) -> type:
-    """The Python message class of ``pkg/msg/Type``."""
+    """The Python class of ``pkg/msg/Type``, ``pkg/srv/Type_Event`` or ``pkg/action/Type_...``."""
     parts = type_name.split('/')
-    if len(parts) != 3 or parts[1] != 'msg':
+    if len(parts) != 3 or parts[1] not in INTERFACE_KINDS or not all(parts):
         raise MessageDefinitionError(f"not a message type name: {type_name!r} "
-                                     f"(expected 'pkg/msg/Type')")
+                                     f"(expected 'pkg/msg/Type' or 'pkg/srv/Type_Event')")
     try:
-        module = importlib.import_module(f'{parts[0]}.msg')
+        module = importlib.import_module(f'{parts[0]}.{parts[1]}')
         return getattr(module, parts[2])
     except (ImportError, AttributeError):
         raise MessageDefinitionError(f'message type {type_name!r} is not installed') from None
