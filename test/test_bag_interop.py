@@ -199,3 +199,20 @@ def test_unsupported_serialization_format_is_refused(ros_graph, tmp_path, which)
     line = _fails(ros_graph, [_exe('play'), str(bag)])
     assert "serialization format 'wrong_format'" in line and 'converter' in line, line
     assert time.monotonic() - started < 30
+
+
+# 8. metadata.yaml that is not UTF-8 --------------------------------------------------------
+@pytest.mark.graph
+@pytest.mark.timeout(60)
+def test_metadata_not_utf8_is_one_line_and_exit_2(ros_graph, tmp_path):
+    from sma_bringup.bag.errors import BagFormatError
+    from sma_bringup.bag.reader import BagReader
+
+    bag = tmp_path / 'talker'
+    shutil.copytree(RESOURCES / 'rosbag2_py' / 'talker', bag)
+    text = (bag / 'metadata.yaml').read_text()
+    (bag / 'metadata.yaml').write_bytes(text.replace('/topic', '/t\u00f6pic').encode('latin-1'))
+    with pytest.raises(BagFormatError, match='not UTF-8'):
+        BagReader(bag)
+    line = _fails(ros_graph, [_exe('play'), str(bag)])
+    assert line.startswith('play: error: ') and 'not UTF-8' in line and 'recover' in line

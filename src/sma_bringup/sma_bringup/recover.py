@@ -1,9 +1,12 @@
-"""``ros2 run sma_bringup recover DIR``: make a bag whose recorder was killed readable again.
+"""``ros2 run sma_bringup recover DIR``: make a damaged or unfinished bag readable again.
 
 Rewrites every complete chunk of the bag's MCAP files into a new, valid bag in place (MCAP
-summary and footer, ``metadata.yaml``), and says how many messages it saved and how many bytes
-of an incomplete tail it discarded. A bag that is already complete is left alone (``--force``
-rewrites it anyway). Exit status: 0 on success, 2 when there is nothing that can be recovered.
+summary and footer, ``metadata.yaml``), and says how many messages it saved, how many bytes of
+an incomplete tail it discarded, and exactly what else was lost and why (each damaged chunk with
+its messages by topic). Complete storage files with a missing or unreadable ``metadata.yaml``
+get a rebuilt ``metadata.yaml`` and are not rewritten. A bag that is complete is left alone
+(``--force`` rewrites it anyway). Input is never deleted unless a valid bag with its messages
+replaced it. Exit status: 0 on success, 2 when nothing can be recovered (nothing is changed).
 """
 
 from __future__ import annotations
@@ -43,6 +46,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
     print(f'[{PROG}] {report.summary()}', flush=True)
+    for line in report.lost:
+        print(f'[{PROG}] lost: {line}', flush=True)
+    if report.kept:
+        print(f'[{PROG}] the original file(s) are kept: {", ".join(report.kept)}', flush=True)
     if not report.already_complete:
         for topic, count in sorted(report.per_topic.items()):
             print(f'[{PROG}]   {topic}: {count} messages', flush=True)

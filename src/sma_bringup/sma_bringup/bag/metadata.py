@@ -149,7 +149,8 @@ def parse(text: str, source: str = METADATA_FILE) -> BagMetadata:
         raise BagFormatError(f'{source} is not valid YAML: {exc}') from None
     if not isinstance(doc, Mapping) or not isinstance(
             doc.get('rosbag2_bagfile_information'), Mapping):
-        raise BagFormatError(f'{source} has no rosbag2_bagfile_information mapping')
+        raise BagFormatError(f'{source} has no rosbag2_bagfile_information mapping (it holds '
+                             f'{type(doc).__name__} {_excerpt(text)!r})')
     info = doc['rosbag2_bagfile_information']
     try:
         version = int(info['version'])
@@ -174,10 +175,15 @@ def parse(text: str, source: str = METADATA_FILE) -> BagMetadata:
             custom_data={str(k): str(v) for k, v in dict(custom).items()},
             ros_distro=str(info.get('ros_distro') or ''),
             version=version)
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise BagFormatError(f'{source} is not rosbag2 metadata: bad or missing field '
                              f'{exc}') from None
     return meta
+
+
+def _excerpt(text: str, limit: int = 40) -> str:
+    """The start of ``text`` for an error message."""
+    return text if len(text) <= limit else text[:limit] + '...'
 
 
 def _topic(item: Mapping[str, Any]) -> TopicInfo:
@@ -193,9 +199,14 @@ def read(directory: Path | str) -> BagMetadata:
     """Read ``directory/metadata.yaml``."""
     path = Path(directory) / METADATA_FILE
     try:
-        text = path.read_text(encoding='utf-8')
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise BagNotFoundError(f'{str(path)!r} does not exist') from None
     except OSError as exc:
         raise BagNotFoundError(f'cannot read {str(path)!r}: {exc.strerror}') from None
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise BagFormatError(f'{str(path)!r} is not UTF-8 text (byte {raw[exc.start]:#04x} at '
+                             f'offset {exc.start}); run: recover {str(directory)}') from None
     return parse(text, str(path))

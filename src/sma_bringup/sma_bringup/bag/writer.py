@@ -181,7 +181,8 @@ class BagWriter:
     def add_topic(self, name: str, type_name: str,
                   offered_qos_profiles: Sequence[QosProfile] = (),
                   type_description_hash: str | None = None,
-                  definition: str | None = None) -> TopicInfo:
+                  definition: str | None = None,
+                  serialization_format: str = MESSAGE_ENCODING) -> TopicInfo:
         """Declare a topic (creates its schema and channel).
 
         Parameters
@@ -196,6 +197,8 @@ class BagWriter:
             RIHS01 hash; looked up from the installed type description when not given.
         definition : str, optional
             The ``ros2msg`` text; built from the installed ``.msg`` files when not given.
+        serialization_format : str
+            The messages' encoding (``'cdr'``; recovery keeps whatever a bag had).
         """
         self._check_open()
         if name in self._topics:
@@ -209,7 +212,8 @@ class BagWriter:
                 type_description_hash = ''
         info = TopicInfo(name=name, type=type_name,
                          offered_qos_profiles=list(offered_qos_profiles),
-                         type_description_hash=type_description_hash)
+                         type_description_hash=type_description_hash,
+                         serialization_format=serialization_format)
         topic = _Topic(info=info, definition=definition)
         self._topics[name] = topic
         self.metadata.topics.append(info)
