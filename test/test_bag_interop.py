@@ -10,6 +10,7 @@ for what ``ros2 bag record`` and rosbag2_py scripts write.
 from __future__ import annotations
 
 import shutil
+import subprocess
 import time
 from pathlib import Path
 
@@ -216,3 +217,80 @@ def test_metadata_not_utf8_is_one_line_and_exit_2(ros_graph, tmp_path):
         BagReader(bag)
     line = _fails(ros_graph, [_exe('play'), str(bag)])
     assert line.startswith('play: error: ') and 'not UTF-8' in line and 'recover' in line
+
+
+# 9. a single storage file ------------------------------------------------------------------
+@pytest.mark.graph
+@pytest.mark.timeout(90)
+def test_single_storage_file_plays(ros_graph, tmp_path):
+    from rcl_interfaces.msg import ParameterEvent
+
+    path = tmp_path / 'only_topics.mcap'
+    shutil.copy(RESOURCES / 'rosbag2_cpp' / 'only_topics.mcap', path)
+    got = _listen(ros_graph, {'/replayed': ParameterEvent})
+    out = _play_until(ros_graph, got, {'/replayed': 7}, str(path),
+                      '--remap', '/parameter_events:=/replayed')
+    assert len(got['/replayed']) == 7, out
+    assert "Ignoring a topic '/events/write_split'" in out
+    assert 'published 7 messages' in out
+
+
+# 10. output ---------------------------------------------------------------------------------
+@pytest.mark.graph
+@pytest.mark.timeout(90)
+def test_starting_time_after_most_messages_is_warned_and_counted(ros_graph, tmp_path):
+    bag = tmp_path / 'wbag'
+    shutil.copytree(RESOURCES / 'rosbag2_py' / 'wbag', bag)
+    start = 2623                                      # the metadata.yaml's starting_time [ns]
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:
+        stamps = [t for _c, t, _d in reader.messages()]
+    before = sum(t < start for t in stamps)
+    assert before > len(stamps) // 2
+    result = ros_graph.run([_exe('play'), str(bag)], timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f'the {before} of {len(stamps)} messages before it are not played' in result.stderr
+    assert f'published {len(stamps) - before} messages' in result.stdout, result.stdout
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(60)
+def test_message_compression_is_named_as_such(ros_graph, tmp_path):
+    bag = tmp_path / 'talker'
+    shutil.copytree(RESOURCES / 'rosbag2_py' / 'talker', bag)
+    text = (bag / 'metadata.yaml').read_text()
+    (bag / 'metadata.yaml').write_text(text.replace("compression_format: ''",
+                                                    'compression_format: zstd').replace(
+        "compression_mode: ''", 'compression_mode: MESSAGE'))
+    line = _fails(ros_graph, [_exe('play'), str(bag)])
+    assert 'message compression' in line and 'file compression' not in line, line
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(60)
+def test_empty_bag_reports_no_nan_lateness(ros_graph, tmp_path):
+    bag = write_rosbags_bag(tmp_path / 'empty', {'/chatter': 'std_msgs/msg/String'}, n=0)
+    result = ros_graph.run([_exe('play'), str(bag)], timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'published 0 messages' in result.stdout and 'nan' not in result.stdout
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(60)
+def test_play_into_a_closed_pipe_has_no_traceback(ros_graph, tmp_path):
+    bag = write_rosbags_bag(tmp_path / 'b', {'/a': 'std_msgs/msg/String',
+                                             '/b': 'std_msgs/msg/String'}, n=50)
+    result = ros_graph.run(['bash', '-c', f'"{_exe("play")}" "{bag}" | head -1; '
+                            'echo "status ${PIPESTATUS[0]}" >&2'], timeout=60)
+    assert 'Traceback' not in result.stderr and 'BrokenPipe' not in result.stderr, result.stderr
+    assert 'status 0' in result.stderr
+    assert result.stdout.startswith('[play] /a -> /a')
+
+
+def test_recover_counts_the_files_it_read(tmp_path):
+    bag = tmp_path / 'wbag'
+    shutil.copytree(RESOURCES / 'rosbag2_py' / 'wbag', bag)
+    result = subprocess.run([_exe('recover'), '--force', str(bag)], capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'recovered 6074 messages from 5 complete chunk(s) of 5 file(s)' in result.stdout

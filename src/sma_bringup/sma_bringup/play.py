@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import gc
 import itertools
+import os
 import sys
 import threading
 import time
@@ -41,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The command line of ``play``."""
     parser = argparse.ArgumentParser(
         prog=PROG, description='Play back a rosbag2 bag (MCAP storage) with recorded timing.')
-    parser.add_argument('bag', type=Path, help='bag directory (holding metadata.yaml)')
+    parser.add_argument('bag', type=Path, help='bag directory (holding metadata.yaml), or a '
+                        'single .mcap storage file')
     parser.add_argument('-r', '--rate', type=float, default=1.0,
                         help='playback speed factor, > 0 (default: %(default)s)')
     parser.add_argument('-l', '--loop', action='store_true', help='play the bag repeatedly')
@@ -139,10 +141,20 @@ class Progress:
             sys.stdout.flush()
 
 
+def _say(line: str) -> None:
+    """Print a line on stdout; once stdout is a closed pipe (``play ... | head -1``), go on
+    playing and print nothing more."""
+    try:
+        print(line, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
 def _percentile(values: list[float], q: float) -> float:
+    """The ``q`` th percentile of a non-empty list."""
     ordered = sorted(values)
-    if not ordered:
-        return float('nan')
     k = min(len(ordered) - 1, max(0, int(round(q / 100.0 * (len(ordered) - 1)))))
     return ordered[k]
 
@@ -168,6 +180,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     for text in warnings:
         print(f'[{PROG}] warning: {text}', file=sys.stderr)
+    skipped: dict[str, int] = {}
+    if reader.first_log_time < start:
+        try:
+            skipped = reader.count_before(start)
+        except BagError as exc:
+            print(f'{PROG}: error: {_one_line(exc)}', file=sys.stderr)
+            return 2
+        if not args.start_offset:
+            # rosbag2 plays from starting_time too, without saying so
+            print(f'[{PROG}] warning: metadata.yaml\'s starting_time is '
+                  f'{(start - reader.first_log_time) * 1e-9:.9f} s after the first message of '
+                  f'the storage files; the {sum(skipped.values())} of '
+                  f'{reader.metadata.message_count} messages before it are not played',
+                  file=sys.stderr, flush=True)
 
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -197,9 +223,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             publishers[topic.name] = node.create_publisher(msg_type, topic.out,
                                                            to_rclpy(topic.profile))
             profile = topic.profile
-            print(f'[{PROG}] {topic.name} -> {topic.out} [{topic.info.type}] '
-                  f'({profile.reliability}, {profile.durability}, depth {profile.depth}), '
-                  f'{topic.info.message_count} messages', flush=True)
+            before = skipped.get(topic.name, 0)
+            count = (f'{topic.info.message_count - before} of {topic.info.message_count} '
+                     f'messages' if before else f'{topic.info.message_count} messages')
+            _say(f'[{PROG}] {topic.name} -> {topic.out} [{topic.info.type}] '
+                 f'({profile.reliability}, {profile.durability}, depth {profile.depth}), '
+                 f'{count}')
         if not publishers:
             raise BagError(f'none of the {len(chosen)} topic(s) to play has an installed '
                            f'message type')
@@ -290,10 +319,11 @@ def _play(args: argparse.Namespace, reader: BagReader, wanted: list[str], start:
     progress.update(total_s if not stop.is_set() else 0.0, count, force=True)
     progress.done()
     elapsed = time.perf_counter() - started
-    p50 = _percentile(lateness, 50) * 1e6
-    p99 = _percentile(lateness, 99) * 1e6
-    print(f'[{PROG}] published {count} messages in {elapsed:.2f} s ({loops} pass(es)); '
-          f'publish lateness p50 {p50:.0f} us, p99 {p99:.0f} us', flush=True)
+    timing = (f'publish lateness p50 {_percentile(lateness, 50) * 1e6:.0f} us, '
+              f'p99 {_percentile(lateness, 99) * 1e6:.0f} us' if lateness
+              else 'no publish lateness to report')
+    _say(f'[{PROG}] published {count} messages in {elapsed:.2f} s ({loops} pass(es)); '
+         f'{timing}')
     return 0
 
 

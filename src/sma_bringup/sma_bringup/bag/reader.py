@@ -19,8 +19,9 @@ from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 
 from . import metadata as md
-from .errors import BagFormatError, BagNotFoundError
-from .metadata import BagMetadata, TopicInfo
+from .errors import BagError, BagFormatError, BagNotFoundError
+from .metadata import BagMetadata, FileInfo, TopicInfo
+from .qos import profiles_from_yaml
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 
@@ -63,28 +64,43 @@ class BagReader:
 
     def __init__(self, directory: Path | str) -> None:
         self.directory = Path(directory)
+        if self.directory.is_file():
+            # a single storage file (as rosbag2 opens one): its summary is the metadata
+            path = self.directory
+            self.directory = path.parent
+            self._check_file(path)
+            self.metadata: BagMetadata = metadata_from_mcap(path)
+            self.paths = [path]
+            self.first_log_time = self.metadata.starting_time
+            return
         if not self.directory.is_dir():
-            raise BagNotFoundError(f'bag {str(self.directory)!r} does not exist '
-                                   f'(or is not a directory)')
+            raise BagNotFoundError(f'bag {str(self.directory)!r} does not exist (neither a bag '
+                                   f'directory nor a storage file)')
         if not (self.directory / md.METADATA_FILE).exists():
             if any(self.directory.glob('*.mcap')):
                 raise BagFormatError(f'bag {str(self.directory)!r} has no metadata.yaml (its '
                                      f'recorder did not finish); run: recover '
                                      f'{str(self.directory)}')
             raise BagNotFoundError(f'{str(self.directory)!r} is not a bag: no metadata.yaml')
-        self.metadata: BagMetadata = md.read(self.directory)
+        self.metadata = md.read(self.directory)
         if self.metadata.storage_identifier != 'mcap':
             raise BagFormatError(f'bag {str(self.directory)!r} uses storage '
                                  f'{self.metadata.storage_identifier!r}; only mcap is supported')
-        if self.metadata.compression_mode not in ('', 'none'):
-            raise BagFormatError(f'bag {str(self.directory)!r} uses file compression '
-                                 f'{self.metadata.compression_mode!r}, which is not supported')
+        mode = self.metadata.compression_mode.lower()
+        if mode not in ('', 'none'):
+            what = {'message': 'message compression (each message compressed on its own)',
+                    'file': 'file compression (each storage file compressed whole)'}.get(
+                        mode, f'compression mode {mode!r}')
+            raise BagFormatError(f'bag {str(self.directory)!r} uses rosbag2 {what} with '
+                                 f'{self.metadata.compression_format!r}, which is not '
+                                 f'supported; only MCAP chunk compression is')
         self.paths = [self.directory / p for p in self.metadata.relative_file_paths]
         if not self.paths:
             raise BagFormatError(f'{str(self.directory / md.METADATA_FILE)!r} lists no '
                                  f'storage files')
-        for path in self.paths:
-            self._check_file(path)
+        starts = [self._check_file(path) for path in self.paths]
+        known = [t for t in starts if t is not None]
+        self.first_log_time = min(known) if known else self.metadata.starting_time
 
     @property
     def topics(self) -> dict[str, TopicInfo]:
@@ -101,7 +117,8 @@ class BagReader:
         """Log time of the last message [ns]."""
         return self.metadata.starting_time + self.metadata.duration
 
-    def _check_file(self, path: Path) -> None:
+    def _check_file(self, path: Path) -> int | None:
+        """Check that ``path`` is a complete MCAP file; its first log time [ns] if it says."""
         if not path.is_file():
             raise BagNotFoundError(f'storage file {str(path)!r} listed in metadata.yaml does '
                                    f'not exist')
@@ -120,9 +137,24 @@ class BagReader:
             try:
                 reader = SeekingReader(stream, validate_crcs=True)
                 reader.get_header()
-                reader.get_summary()
+                summary = reader.get_summary()
             except _DAMAGE as exc:
                 raise _mcap_error(path, exc) from None
+        stats = summary.statistics if summary is not None else None
+        return stats.message_start_time if stats is not None and stats.message_count else None
+
+    def count_before(self, log_time: int) -> dict[str, int]:
+        """Messages by topic with a log time before ``log_time`` [ns]."""
+        counts: dict[str, int] = {}
+        for path in self.paths:
+            with open(path, 'rb') as stream:
+                try:
+                    for _schema, channel, _message in SeekingReader(stream).iter_messages(
+                            ending_before=log_time):
+                        counts[channel.topic] = counts.get(channel.topic, 0) + 1
+                except _DAMAGE as exc:
+                    raise _mcap_error(path, exc) from None
+        return counts
 
     def messages(self, topics: Iterable[str] | None = None,
                  start_time: int | None = None) -> Iterator[BagMessage]:
@@ -156,3 +188,44 @@ class BagReader:
             _schema, channel, message = item
             yield BagMessage(topic=channel.topic, data=bytes(message.data),
                              log_time=message.log_time, publish_time=message.publish_time)
+
+
+def metadata_from_mcap(path: Path) -> BagMetadata:
+    """The metadata of one complete MCAP storage file, from its summary section.
+
+    Topics, types, QoS profiles (channel metadata ``offered_qos_profiles``), type hashes and
+    counts as rosbag2 builds them when it opens a single storage file.
+
+    Raises
+    ------
+    BagFormatError
+        The file has no summary section (run ``recover`` on its directory).
+    """
+    with open(path, 'rb') as stream:
+        try:
+            summary = SeekingReader(stream).get_summary()
+        except _DAMAGE as exc:
+            raise _mcap_error(path, exc) from None
+    if summary is None or summary.statistics is None:
+        raise BagFormatError(f'{str(path)!r} has no summary section with statistics; run: '
+                             f'recover {str(path.parent)}')
+    stats = summary.statistics
+    topics = []
+    for channel in sorted(summary.channels.values(), key=lambda c: c.topic):
+        schema = summary.schemas.get(channel.schema_id)
+        try:
+            profiles = profiles_from_yaml(channel.metadata.get('offered_qos_profiles', ''))
+        except BagError as exc:
+            raise BagFormatError(f'{str(path)!r}: channel {channel.topic!r}: {exc}') from None
+        topics.append(TopicInfo(
+            name=channel.topic, type=schema.name if schema is not None else '',
+            offered_qos_profiles=profiles,
+            type_description_hash=channel.metadata.get('topic_type_hash', ''),
+            serialization_format=channel.message_encoding,
+            message_count=stats.channel_message_counts.get(channel.id, 0)))
+    start = stats.message_start_time if stats.message_count else 0
+    duration = stats.message_end_time - start if stats.message_count else 0
+    return BagMetadata(topics=topics, starting_time=start, duration=duration,
+                       message_count=stats.message_count,
+                       files=[FileInfo(path=path.name, starting_time=start, duration=duration,
+                                       message_count=stats.message_count)])
