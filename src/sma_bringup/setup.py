@@ -28,6 +28,7 @@ setup(
             'record = sma_bringup.record:main',
             'play = sma_bringup.play:main',
             'recover = sma_bringup.recover:main',
+            'info = sma_bringup.info:main',
             'scenario = sma_bringup.scenario_node:main',
             'demo = sma_bringup.demo:main',
             'report = sma_bringup.report:main',
