@@ -6,10 +6,10 @@ subpackage, one module per chip plus the bus and the physics-backed rig.
 
 from __future__ import annotations
 
-from .i2c import (ChannelWiring, DacChannel, EmulatedBus, I2cConfigError, I2cDevice, I2cRig,
-                  Ina219, Ina226, InaMonitor, Mcp4728, default_wiring, nack)
+from .i2c import (BusClock, ChannelWiring, DacChannel, EmulatedBus, I2cConfigError, I2cDevice,
+                  I2cRig, Ina219, Ina226, InaMonitor, Mcp4728, default_wiring, nack)
 
 __all__ = [
-    'ChannelWiring', 'DacChannel', 'EmulatedBus', 'I2cConfigError', 'I2cDevice', 'I2cRig',
-    'Ina219', 'Ina226', 'InaMonitor', 'Mcp4728', 'default_wiring', 'nack',
+    'BusClock', 'ChannelWiring', 'DacChannel', 'EmulatedBus', 'I2cConfigError', 'I2cDevice',
+    'I2cRig', 'Ina219', 'Ina226', 'InaMonitor', 'Mcp4728', 'default_wiring', 'nack',
 ]

@@ -135,14 +135,53 @@ def test_config_write_restarts_the_conversion(ina226):
     assert read_reg(bus, 0x40, 0x01) == 4000
 
 
-def test_averaging_integrates_a_changing_input(ina226):
-    chip, _ = ina226                                     # one 2.2 ms cycle
+def test_shunt_is_converted_before_bus(ina226):
+    """Reset config: one 1.1 ms shunt sample, then one 1.1 ms bus sample (SBOS547 8.3.1)."""
+    chip, _ = ina226
     chip.set_inputs(0.010, 1.0)
     chip.advance(1.1e-3)
+    assert chip.conversion_phase == pytest.approx(0.5)
     chip.set_inputs(0.030, 3.0)
     chip.advance(1.1e-3)
+    assert chip.peek(0x01) == 4000                       # 10 mV: before the step
+    assert chip.peek(0x02) == 2400                       # 3 V: after it
+
+
+def test_averaging_integrates_a_changing_input(ina226):
+    """AVG = 4 x (588 + 588) µs; a step after two shunt-bus pairs halves both averages."""
+    chip, bus = ina226
+    write_reg(bus, 0x40, 0x00, 0x4000 | 0b001 << 9 | 0b011 << 6 | 0b011 << 3 | 0b111)
+    chip.set_inputs(0.010, 1.0)
+    chip.advance(4 * 588e-6)
+    chip.set_inputs(0.030, 3.0)
+    chip.advance(4 * 588e-6)
     assert chip.peek(0x01) == 8000                       # mean 20 mV
     assert chip.peek(0x02) == 1600                       # mean 2 V
+
+
+def test_ina226_interleaves_shunt_and_bus_samples(ina226):
+    """A step between the second shunt and the second bus sample: shunt 2 of 4 old, bus 1."""
+    chip, bus = ina226
+    write_reg(bus, 0x40, 0x00, 0x4000 | 0b001 << 9 | 0b011 << 6 | 0b011 << 3 | 0b111)
+    chip.set_inputs(0.010, 1.0)
+    chip.advance(3 * 588e-6)
+    chip.set_inputs(0.030, 3.0)
+    chip.advance(5 * 588e-6)
+    assert chip.peek(0x01) == 8000                       # (10 + 10 + 30 + 30) / 4 mV
+    assert chip.peek(0x02) == 2000                       # (1 + 3 + 3 + 3) / 4 V
+
+
+def test_ina219_converts_all_shunt_samples_then_all_bus_samples(ina219):
+    """SADC = BADC = 4 samples (2.13 ms each block); a step between the blocks (SBOS448 8.3.1:
+    current and bus voltage are converted at different points in time)."""
+    chip, bus = ina219
+    write_reg(bus, 0x41, 0x00, 0x2000 | 0b11 << 11 | 0b1010 << 7 | 0b1010 << 3 | 0b111)
+    chip.set_inputs(0.010, 1.0)
+    chip.advance(2.13e-3)
+    chip.set_inputs(0.030, 3.0)
+    chip.advance(2.13e-3)
+    assert chip.peek(0x01) == 1000                       # 10 mV at 10 µV
+    assert chip.peek(0x02) >> 3 == 750                   # 3 V at 4 mV
 
 
 def test_ina226_noise_falls_with_averaging():

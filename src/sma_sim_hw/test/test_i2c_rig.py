@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from types import SimpleNamespace
 
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 from sma_kinematics.robot_description import load_robot
-from sma_sim_hw.i2c import I2cConfigError, I2cRig, default_wiring
+from sma_sim_hw.i2c import BusClock, I2cConfigError, I2cRig, default_wiring
 from sma_sim_hw.robot_sim import RobotSim
 
 
@@ -132,6 +133,23 @@ def test_real_time_mode_follows_the_clock(goergen):
         while rig.time < 0.75 - 1e-9 and time.monotonic() < deadline:
             time.sleep(0.005)                         # the thread catches up on its own
         assert rig.time == pytest.approx(0.7505)
+    finally:
+        rig.stop()
+    assert rig.bus.before_transfer is None
+
+
+def test_bus_clock_runs_the_rig_in_simulated_time_without_a_thread(goergen):
+    """A word read is 5 bytes (address, register, address, 2 data) = 45 bit times."""
+    rig = I2cRig(goergen, physics=Resistors([6.0, 6.0, 6.0]), sync_resolution=0.0)
+    clock = BusClock(rig.bus)
+    rig.start(clock=clock, period=None)
+    try:
+        assert 'i2c-rig-physics' not in [t.name for t in threading.enumerate()]
+        rig.bus.read_word_data(0x40, 0xFE)
+        assert clock() == pytest.approx(45 / 400e3)
+        clock.wait(0.01)
+        rig.bus.read_word_data(0x40, 0xFE)               # synced at the transfer's start
+        assert rig.time == pytest.approx(0.01 + 45 / 400e3)
     finally:
         rig.stop()
     assert rig.bus.before_transfer is None

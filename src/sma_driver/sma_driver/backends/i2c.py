@@ -10,6 +10,13 @@ whose bus voltage is the voltage across the wire; resistance = V_bus / I.
 :mod:`sma_sim_hw.i2c`, backed by the robot physics running in real time on a thread; the
 emulated hardware is then :attr:`I2cBackend.rig` (faults can be injected there).
 
+Sample consistency: the monitors load every result register at once at the end of a
+conversion, and sample shunt and bus voltage at different times within it. A sample therefore
+reads the current on both sides of the bus voltage and retries when a conversion completed in
+between, and after a DAC step it discards the resistance until the conversion-ready flag has
+shown two completed conversions (the first may straddle the step) or three cycles have passed;
+see ``I2C.md``.
+
 Byte order: the INA registers are sent MSB first, while SMBus word transfers put the first byte
 in the low half of the word; every word read and write here swaps bytes, as any smbus2 code for
 these chips must.
@@ -29,6 +36,13 @@ from ..errors import BackendError, CommandRejected, DriverConfigError
 from .base import Health, HealthLevel, Sample
 
 MONITORS = ('ina219', 'ina226')
+#: Relative resistance error [-] a conversion that straddles a DAC step may carry; a larger
+#: step's straddling conversion is discarded (resistance NaN until a clean one is read).
+STEP_TOLERANCE = 1e-3
+CONVERSION_READY = {'ina219': 0x0002, 'ina226': 0x0008}   # CNVR (bus reg.), CVRF (mask/enable)
+#: After a DAC step, readings are clean once this many typical conversion cycles have passed
+#: (two, each allowed 50 % longer than typical), whatever the ready flag has shown.
+SETTLE_CYCLES = 3.0
 NACK_ERRNOS = (errno.EREMOTEIO, errno.ENXIO)
 
 # INA register map (both chips unless noted).
@@ -130,6 +144,7 @@ class _MonitorSetup:
             self.config = (0x4000 | INA226_AVERAGES.index(n) << 9 | ct_code << 6
                            | ct_code << 3 | 0x7)
             self.cycle = n * 2 * INA226_CONVERSION_TIMES[ct_code]
+            self.straddle_share = 1.0 / n      # shunt and bus samples alternate n times
             full_scale = 0x7FFF * self.shunt_lsb
         else:
             n = 4 if averaging is None else averaging
@@ -154,6 +169,7 @@ class _MonitorSetup:
             per_adc = {1: 532e-6, 2: 1.06e-3, 4: 2.13e-3, 8: 4.26e-3, 16: 8.51e-3,
                        32: 17.02e-3, 64: 34.05e-3, 128: 68.10e-3}[n]
             self.cycle = 2 * per_adc
+            self.straddle_share = 1.0          # all shunt samples, then all bus samples
             full_scale = INA219_PGA_RANGES[pg]
         if max_current * shunt > full_scale:
             raise DriverConfigError(
@@ -250,6 +266,9 @@ class I2cBackend:
         self._opened = False
         n = self.channel_count
         self._codes = np.zeros(n, dtype=int)
+        self._dac_codes = np.zeros(n, dtype=int)       # what each DAC channel was last sent
+        self._settling = [0] * n       # conversion-ready flags still to see after a DAC step
+        self._step_time = np.zeros(n)  # s, hardware time of the last step's flag clear
         self._commanded = np.zeros(n)
         self._isolated: list[str] = [''] * n           # reason, '' when live
         self._implausible = [''] * n
@@ -307,10 +326,43 @@ class I2cBackend:
 
     def _write_dac(self, address: int, pd: int = 0) -> None:
         data: list[int] = []
+        sent: dict[int, int] = {}
         for k in self._dac_channels(address):
             code = 0 if self._isolated[k] or self._shorted[k] else int(self._codes[k])
             data += self._dac_bytes(self.wiring[k][2], code, pd)
+            sent[k] = 0 if pd else code
         self._bus.write_i2c_block_data(address, data[0], data[1:])
+        for k, code in sent.items():
+            self._dac_sent(k, code)
+
+    def _dac_sent(self, k: int, code: int) -> None:
+        """Channel k's DAC now holds ``code``: after a step its next conversion may straddle it.
+
+        A step matters when a conversion averaging over it could be off by more than
+        STEP_TOLERANCE: shunt and bus weigh an instant by at most ``straddle_share`` apart,
+        so the error is at most share x |step| / the smaller current. Then the monitor's
+        conversion-ready flag is cleared, after the write, and the resistance is discarded
+        until the flag has been seen set twice: the first conversion to complete after the
+        clear may still have started before the step, the second cannot. Two cycles after the
+        clear (SETTLE_CYCLES, with margin) the readings are clean whatever the flag showed.
+        """
+        old = int(self._dac_codes[k])
+        self._dac_codes[k] = code
+        if abs(code - old) * self.setup.straddle_share <= STEP_TOLERANCE * min(code, old):
+            return
+        self._settling[k] = 2
+        address = self.wiring[k][0]
+        self._step_time[k] = self._hardware_time()
+        try:
+            if self.monitor == 'ina226':
+                self._read_reg(address, REG_MASK_ENABLE)              # clears CVRF
+            else:
+                # the datasheet clears CNVR by a power read; some parts are reported to clear
+                # it by a bus-voltage read: do both
+                self._read_reg(address, REG_POWER)
+                self._read_reg(address, REG_BUS)
+        except OSError as exc:
+            self._guard(exc, f'monitor 0x{address:02x}')
 
     def _read_dac(self, address: int) -> bytes:
         from smbus2 import i2c_msg
@@ -404,6 +456,7 @@ class I2cBackend:
         try:
             data = self._dac_bytes(channel, 0)
             self._bus.write_i2c_block_data(address, data[0], data[1:])
+            self._dac_sent(k, 0)
         except OSError as exc:
             self._guard(exc, f'MCP4728 0x{address:02x}')
 
@@ -439,6 +492,8 @@ class I2cBackend:
             except (OSError, ImportError) as exc:
                 raise BackendError(f'cannot open I2C bus {self.bus_name!r}: {exc}') from exc
         self._codes[:] = 0
+        self._dac_codes[:] = 0
+        self._settling = [0] * self.channel_count
         self._commanded[:] = 0.0
         self._isolated = [''] * self.channel_count
         self._link_error = ''
@@ -496,14 +551,51 @@ class I2cBackend:
             self._link_error = f'no chip answers: {reasons}'
             raise BackendError(f'I2C bus {self.bus_name!r}: no channel answers: {reasons}')
 
+    def _hardware_time(self) -> float:
+        """Time [s] of the hardware: the emulated rig's, else the monotonic clock."""
+        return float(self.rig.time) if self.rig is not None else time.monotonic()
+
+    def _read_conversion(self, k: int) -> tuple[int, int, bool]:
+        """(bus register, current register, resistance usable) of channel k (raises OSError).
+
+        Current, bus voltage, current: equal currents mean the bus voltage belongs to a
+        conversion with that current (a conversion completing between two reads changes
+        the current unless it is the same); otherwise bus and current are read once more
+        and must be followed by the same current again. While the channel settles after a
+        DAC step the conversion-ready flag is read too (INA226: mask/enable, before the
+        values; INA219: CNVR in the bus register, cleared by the power read after it).
+        """
+        address = self.wiring[k][0]
+        ready = False
+        if self._settling[k] and self.monitor == 'ina226':
+            ready = bool(self._read_reg(address, REG_MASK_ENABLE) & CONVERSION_READY['ina226'])
+        if (self._settling[k] and self._hardware_time() - self._step_time[k]
+                >= SETTLE_CYCLES * self.setup.cycle):
+            self._settling[k] = 0
+        first = self._read_reg(address, REG_CURRENT)
+        bus = self._read_reg(address, REG_BUS)
+        if self._settling[k] and self.monitor == 'ina219':
+            ready = bool(bus & CONVERSION_READY['ina219'])
+            self._read_reg(address, REG_POWER)                        # clears CNVR
+        current = self._read_reg(address, REG_CURRENT)
+        consistent = current == first
+        if not consistent:
+            bus = self._read_reg(address, REG_BUS)
+            again = self._read_reg(address, REG_CURRENT)
+            consistent = again == current
+        if ready:
+            self._settling[k] = max(self._settling[k] - 1, 0)
+        return bus, current, consistent and not self._settling[k]
+
     def sample(self) -> Sample:
-        """Read bus voltage and current of every live channel.
+        """Read bus voltage and current of every live channel, both of one conversion.
 
         Returns
         -------
         Sample
-            Resistance V_bus / I [Ω] (NaN below ``min_sense_current`` and on isolated
-            channels), current [A], voltage [V].
+            Resistance V_bus / I [Ω] (NaN below ``min_sense_current``, on isolated
+            channels, and for a conversion that may straddle a DAC step or whose two values
+            could not be read from one conversion), current [A], voltage [V].
         """
         self._require_open()
         self._samples += 1
@@ -512,13 +604,13 @@ class I2cBackend:
         n = self.channel_count
         current = np.full(n, np.nan)
         voltage = np.full(n, np.nan)
+        usable = np.zeros(n, dtype=bool)
         for k in range(n):
             if self._isolated[k]:
                 continue
             address = self.wiring[k][0]
             try:
-                bus = self._read_reg(address, REG_BUS)
-                raw_current = self._read_reg(address, REG_CURRENT)
+                bus, raw_current, usable[k] = self._read_conversion(k)
             except OSError as exc:
                 self._guard(exc, f'monitor 0x{address:02x}')
                 self._isolate(k, f'monitor 0x{address:02x} not acknowledging ({exc})')
@@ -530,7 +622,7 @@ class I2cBackend:
             current[k] = _s16(raw_current) * self.setup.current_lsb
         self._check_alive()
         with np.errstate(divide='ignore', invalid='ignore'):
-            resistance = np.where(np.abs(current) >= self.min_sense_current,
+            resistance = np.where(usable & (np.abs(current) >= self.min_sense_current),
                                   voltage / current, np.nan)
         self._judge(current, voltage)
         self._link_error = ''

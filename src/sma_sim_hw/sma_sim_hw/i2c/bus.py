@@ -9,6 +9,10 @@ blocks) and the same errors as Linux ``i2c-dev``: an address nobody acknowledges
 Fault injection for reliability tests: :meth:`EmulatedBus.set_nack` makes one address stop
 acknowledging (a dead or unplugged chip); :meth:`EmulatedBus.set_stuck` makes every transfer
 fail with EBUSY or ETIMEDOUT (SDA held low, a hung controller).
+
+:class:`BusClock` is a simulated clock that advances with the bits clocked on the bus (and
+with explicit waits), so a rig following it lets tests run a driver loop in simulated time
+with every register access at the moment a real bus would make it.
 """
 
 from __future__ import annotations
@@ -198,3 +202,36 @@ class EmulatedBus:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class BusClock:
+    """Simulated time [s]: the bits clocked on ``bus`` at ``bitrate`` plus the time waited.
+
+    A byte takes 9 bit times (8 data bits and the acknowledge); START, STOP and clock
+    stretching are not counted. Pass it to :meth:`I2cRig.start` to run in simulated time.
+
+    Parameters
+    ----------
+    bus : EmulatedBus
+        The bus whose ``bytes_on_wire`` is counted.
+    bitrate : float
+        SCL frequency [Hz] (400 kHz fast mode by default).
+    """
+
+    def __init__(self, bus: EmulatedBus, bitrate: float = 400e3):
+        if not (bitrate > 0.0 and bitrate < float('inf')):
+            raise I2cConfigError(f'bitrate must be a finite number > 0 Hz, got {bitrate!r}')
+        self.bus = bus
+        self.bitrate = float(bitrate)
+        self._origin_bytes = bus.bytes_on_wire
+        self.waited = 0.0            # s, total of :meth:`wait`
+
+    def __call__(self) -> float:
+        """The present simulated time [s]."""
+        return self.waited + 9.0 * (self.bus.bytes_on_wire - self._origin_bytes) / self.bitrate
+
+    def wait(self, seconds: float) -> None:
+        """Let ``seconds`` [s] pass with the bus idle."""
+        if not (seconds >= 0.0 and seconds < float('inf')):
+            raise ValueError(f'seconds must be finite and >= 0, got {seconds!r}')
+        self.waited += seconds

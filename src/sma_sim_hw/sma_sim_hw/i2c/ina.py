@@ -18,10 +18,14 @@ ids           none                                 0xFE = 0x5449 ('TI'), 0xFF = 
 ============  ===================================  ===================================
 
 Conversions take the time the configuration register selects (conversion time per ADC and
-averaging); result registers change only when a conversion completes, so a read before that
-returns the previous value. The inputs are integrated over the conversion cycle, which is what
-averaging does to a changing signal; Gaussian ADC noise (``noise_lsb`` per single sample,
-reduced by sqrt of the number of averaged samples) comes from a seeded generator.
+averaging); result registers change only when a conversion completes, all of them at once, so a
+read before that returns the previous value. Shunt and bus voltage are sampled at different
+times, as the datasheets describe: the INA226 converts a shunt sample followed by a bus sample
+and repeats the pair AVG times; the INA219 converts all SADC shunt samples, then all BADC bus
+samples. Each input is integrated over its own ADC windows (what averaging does to a changing
+signal), so a current step inside a cycle reaches the two registers in different proportions.
+Gaussian ADC noise (``noise_lsb`` per single sample, reduced by sqrt of the number of averaged
+samples) comes from a seeded generator.
 
 Registers go over the wire most-significant byte first. (An SMBus word read assembles the
 first byte as the *low* byte, so host code must swap; see ``sma_driver/I2C.md``.)
@@ -90,6 +94,7 @@ class InaMonitor:
     CONFIG_RESET: ClassVar[int] = 0
     SHUNT_LSB: ClassVar[float] = 1.0
     BUS_LSB: ClassVar[float] = 1.0
+    INTERLEAVED: ClassVar[bool] = False     # True: shunt, bus, shunt, bus ... (INA226)
     name: ClassVar[str] = 'INA'
 
     def __init__(self, address: int, *, seed: int = 0, noise_lsb: float = 0.5):
@@ -175,11 +180,28 @@ class InaMonitor:
         t_sh, t_bus, _, _ = self._adc_times()
         return (t_sh if shunt else 0.0) + (t_bus if bus else 0.0)
 
+    @property
+    def conversion_phase(self) -> float:
+        """Fraction [0, 1) of the conversion cycle in progress that has elapsed (0 when idle)."""
+        cycle = self.conversion_cycle()
+        return self._elapsed / cycle if self._converting and cycle > 0.0 else 0.0
+
+    def _windows(self) -> tuple[tuple[bool, float], ...]:
+        """The ADC windows of one cycle in conversion order: (is bus, duration [s])."""
+        shunt, bus = self._measures()
+        t_sh, t_bus, n_sh, _ = self._adc_times()
+        if self.INTERLEAVED:
+            pair = ((False, t_sh / n_sh),) * shunt + ((True, t_bus / n_sh),) * bus
+            return pair * n_sh
+        return ((False, t_sh),) * shunt + ((True, t_bus),) * bus
+
     def _restart(self) -> None:
         """Abort a conversion in progress and start a new cycle (a config write does this)."""
         self._elapsed = 0.0
-        self._acc_shunt = 0.0
-        self._acc_bus = 0.0
+        self._schedule = self._windows()
+        self._window = 0
+        self._window_elapsed = 0.0
+        self._acc = [0.0, 0.0]          # V s, shunt and bus integrated over their windows
         self._converting = self.mode not in (MODE_POWER_DOWN, MODE_ADC_OFF)
 
     def advance(self, dt: float) -> None:
@@ -187,19 +209,25 @@ class InaMonitor:
         if dt < 0.0 or not math.isfinite(dt):
             raise ValueError(f'dt must be finite and >= 0, got {dt!r}')
         while dt > 0.0 and self._converting:
-            cycle = self.conversion_cycle()
-            step = min(dt, cycle - self._elapsed)
-            self._acc_shunt += self.shunt_voltage_in * step
-            self._acc_bus += self.bus_voltage_in * step
+            is_bus, length = self._schedule[self._window]
+            step = min(dt, length - self._window_elapsed)
+            self._acc[is_bus] += (self.bus_voltage_in if is_bus else self.shunt_voltage_in) * step
+            self._window_elapsed += step
             self._elapsed += step
             dt -= step
-            if self._elapsed >= cycle * (1.0 - 1e-12):
-                self._complete(self._acc_shunt / cycle, self._acc_bus / cycle)
-                self._elapsed = 0.0
-                self._acc_shunt = 0.0
-                self._acc_bus = 0.0
-                if self.mode < MODE_ADC_OFF:      # triggered: one conversion, then idle
-                    self._converting = False
+            if self._window_elapsed < length * (1.0 - 1e-12):
+                continue
+            self._window += 1
+            self._window_elapsed = 0.0
+            if self._window < len(self._schedule):
+                continue
+            t_sh, t_bus, _, _ = self._adc_times()
+            self._complete(self._acc[0] / t_sh, self._acc[1] / t_bus)
+            self._elapsed = 0.0
+            self._window = 0
+            self._acc = [0.0, 0.0]
+            if self.mode < MODE_ADC_OFF:      # triggered: one conversion, then idle
+                self._converting = False
 
     def _noisy_counts(self, volts: float, lsb: float, samples: int) -> float:
         sigma = self.noise_lsb / math.sqrt(samples)
@@ -216,7 +244,7 @@ class Ina219(InaMonitor):
     Configuration (0x00, reset 0x399F): RST (15), BRNG (13: 0 = 16 V, 1 = 32 V), PG (12..11:
     gain /1../8, ±40..±320 mV), BADC (10..7), SADC (6..3), MODE (2..0). ADC codes 0X00..0X11
     select 9..12-bit single samples (84, 148, 276, 532 µs); 1000..1111 select 1..128 averaged
-    12-bit samples (532 µs .. 68.10 ms).
+    12-bit samples (532 µs .. 68.10 ms). A cycle converts all shunt samples, then all bus samples.
     """
 
     REGISTERS = (0x00, 0x01, 0x02, 0x03, 0x04, 0x05)
@@ -314,9 +342,10 @@ class Ina226(InaMonitor):
     Configuration (0x00, reset 0x4127): RST (15), bits 14..12 read 100, AVG (11..9: 1, 4, 16,
     64, 128, 256, 512, 1024 samples), VBUSCT (8..6) and VSHCT (5..3: 140, 204, 332, 588 µs,
     1.1, 2.116, 4.156, 8.244 ms), MODE (2..0). In shunt-and-bus modes one cycle is
-    AVG * (VSHCT + VBUSCT). Mask/enable (0x06): SOL, SUL, BOL, BUL, POL, CNVR (15..10), AFF (4),
-    CVRF (3), OVF (2), APOL (1), LEN (0); the alert limit (0x07) is compared with the register
-    the selected function names (the power function with the power register).
+    AVG * (VSHCT + VBUSCT): a shunt sample, then a bus sample, AVG times. Mask/enable (0x06):
+    SOL, SUL, BOL, BUL, POL, CNVR (15..10), AFF (4), CVRF (3), OVF (2), APOL (1), LEN (0); the
+    alert limit (0x07) is compared with the register the selected function names (the power
+    function with the power register).
     """
 
     REGISTERS = (0x00, 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x07, 0xFE, 0xFF)
@@ -326,6 +355,7 @@ class Ina226(InaMonitor):
     BUS_LSB = 1.25e-3
     MANUFACTURER_ID = 0x5449
     DIE_ID = 0x2260
+    INTERLEAVED = True
     name = 'INA226'
     AVERAGES: ClassVar[tuple[int, ...]] = (1, 4, 16, 64, 128, 256, 512, 1024)
     CONVERSION_TIMES: ClassVar[tuple[float, ...]] = (140e-6, 204e-6, 332e-6, 588e-6, 1.1e-3,

@@ -236,14 +236,19 @@ class I2cRig:
             if target - self.time >= self.sync_resolution:
                 self.advance(target - self.time)
 
-    def start(self, clock: Callable[[], float] = time.monotonic, period: float = 0.01) -> None:
-        """Follow ``clock`` [s]: a thread advances the physics every ``period`` [s], and the bus
-        syncs before each transfer."""
-        if self._thread is not None:
+    def start(self, clock: Callable[[], float] = time.monotonic,
+              period: float | None = 0.01) -> None:
+        """Follow ``clock`` [s]: the bus syncs before each transfer, and a thread advances the
+        physics every ``period`` [s] of wall time. ``period=None`` starts no thread: for a
+        simulated clock (:class:`~sma_sim_hw.i2c.bus.BusClock`), which only moves with the
+        bus and its owner's waits, so chips and physics are advanced at transfers only."""
+        if self._clock is not None:
             return
         self._clock = clock
         self._clock_origin = clock() - self.time
         self.bus.before_transfer = self.sync
+        if period is None:
+            return
         self._stop.clear()
 
         def run() -> None:
