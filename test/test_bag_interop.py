@@ -3,16 +3,18 @@
 Two sources: rosbag2's own test bags (jazzy branch, copied under ``resources/rosbag2``, see its
 README) and bags written here at test time by ``rosbags.rosbag2.Writer`` (metadata versions 8
 and 9, names with and without the leading ``/``, a type that is not installed, a service event
-topic, a serialization format that is not CDR). No rosbag2 C++ is on PyPI, so these stand in
-for what ``ros2 bag record`` and rosbag2_py scripts write.
+topic, a serialization format that is not CDR, two QoS profiles on one topic). No rosbag2 C++
+is on PyPI, so these stand in for what ``ros2 bag record`` and rosbag2_py scripts write.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import time
 from pathlib import Path
+from typing import Mapping
 
 import pytest
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
@@ -29,8 +31,9 @@ WRITE_SPLIT_DEF = 'string closed_file\nstring opened_file\nstring node_name\n'
 WRITE_SPLIT_HASH = 'RIHS01_' + '5e' * 32
 
 
-def _qos(reliability=QosReliability.RELIABLE, durability=QosDurability.VOLATILE):
-    return Qos(QosHistory.UNKNOWN, 0, reliability, durability, INFINITE, INFINITE,
+def _qos(reliability=QosReliability.RELIABLE, durability=QosDurability.VOLATILE,
+         history=QosHistory.UNKNOWN, depth=0):
+    return Qos(history, depth, reliability, durability, INFINITE, INFINITE,
                QosLiveliness.AUTOMATIC, INFINITE, False)
 
 
@@ -49,8 +52,11 @@ def _set_bool_event(i: int) -> bytes:
 
 
 def write_rosbags_bag(path: Path, topics: dict[str, str], n: int = 10, version: int = 9,
-                      serialization_format: str = 'cdr') -> Path:
+                      serialization_format: str = 'cdr',
+                      profiles: Mapping[str, list[Qos]] | None = None) -> Path:
     """A bag by rosbags' Writer: ``n`` messages on each topic (name -> type), ``PERIOD`` apart.
+
+    Each topic offers one reliable, volatile profile unless ``profiles`` gives its list.
 
     Types: std_msgs/msg/String, std_srvs/srv/SetBool_Event, and
     rosbag2_interfaces/msg/WriteSplitEvent (not installed here; no messages, as in a
@@ -61,7 +67,8 @@ def write_rosbags_bag(path: Path, topics: dict[str, str], n: int = 10, version: 
         for name, msgtype in topics.items():
             if msgtype == 'std_msgs/msg/String':
                 conns[name] = writer.add_connection(
-                    name, msgtype, typestore=TYPESTORE, offered_qos_profiles=[_qos()],
+                    name, msgtype, typestore=TYPESTORE,
+                    offered_qos_profiles=(profiles or {}).get(name, [_qos()]),
                     serialization_format=serialization_format)
             else:
                 definition = WRITE_SPLIT_DEF if 'WriteSplit' in msgtype else 'bool data\n'
@@ -83,14 +90,17 @@ def _exe(name: str) -> str:
     return str(executable_path('sma_bringup', name))
 
 
-def _listen(ros_graph, topics: dict[str, type], best_effort: tuple[str, ...] = ()):
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+def _listen(ros_graph, topics: dict[str, type], best_effort: tuple[str, ...] = (),
+            transient_local: tuple[str, ...] = ()):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     node = ros_graph.node('listener')
     got: dict[str, list] = {t: [] for t in topics}
     for topic, msg_type in topics.items():
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT
-                         if topic in best_effort else ReliabilityPolicy.RELIABLE)
+                         if topic in best_effort else ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL
+                         if topic in transient_local else DurabilityPolicy.VOLATILE)
         node.create_subscription(msg_type, topic, lambda m, t=topic: got[t].append(m), qos)
     return got
 
@@ -200,6 +210,81 @@ def test_unsupported_serialization_format_is_refused(ros_graph, tmp_path, which)
     line = _fails(ros_graph, [_exe('play'), str(bag)])
     assert "serialization format 'wrong_format'" in line and 'converter' in line, line
     assert time.monotonic() - started < 30
+
+
+# two QoS profiles on one topic ------------------------------------------------------------
+# ``ros2 bag record`` stores one profile per publisher. /mixed: a best-effort and a reliable,
+# transient-local publisher; /same: two reliable, transient-local publishers of other depths.
+MIXED = [_qos(QosReliability.BEST_EFFORT),
+         _qos(durability=QosDurability.TRANSIENT_LOCAL)]
+SAME = [_qos(durability=QosDurability.TRANSIENT_LOCAL, history=QosHistory.KEEP_LAST, depth=5),
+        _qos(durability=QosDurability.TRANSIENT_LOCAL, history=QosHistory.KEEP_LAST, depth=100)]
+MIXED_WARNING = ('[play] warning: /mixed: the recorded publishers offered different QoS '
+                 'profiles; playing back with the default profile (reliable, volatile)')
+
+
+def _two_qos_bag(tmp_path: Path, version: int) -> Path:
+    return write_rosbags_bag(tmp_path / f'two_qos_v{version}', {
+        '/mixed': 'std_msgs/msg/String', '/same': 'std_msgs/msg/String'}, version=version,
+        profiles={'/mixed': MIXED, '/same': SAME})
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(90)
+@pytest.mark.parametrize('version', [8, 9], ids=['v8', 'v9'])
+def test_two_qos_profiles_on_one_topic_play_as_rosbag2(ros_graph, tmp_path, version):
+    """rosbag2's adapt_offer_to_recorded_offers: profiles that differ in a policy that affects
+    compatibility give its default publisher (reliable, volatile, keep-last 10) and a warning;
+    profiles that differ in history only give their common profile with keep-last 10."""
+    from std_msgs.msg import String
+
+    bag = _two_qos_bag(tmp_path, version)
+    # a reliable reader matches no best-effort writer, a transient-local one no volatile writer
+    got = _listen(ros_graph, {'/mixed': String, '/same': String}, transient_local=('/same',))
+    out = _play_until(ros_graph, got, {'/mixed': 10, '/same': 10}, str(bag))
+    assert [m.data for m in got['/mixed']] == [f'hello {i}' for i in range(10)], out
+    assert [m.data for m in got['/same']] == [f'hello {i}' for i in range(10)], out
+    assert out.count(MIXED_WARNING) == 1, out
+    assert 'warning: /same' not in out, out
+    assert '/mixed -> /mixed [std_msgs/msg/String] (reliable, volatile, depth 10)' in out
+    assert '/same -> /same [std_msgs/msg/String] (reliable, transient_local, depth 10)' in out
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(60)
+def test_two_qos_profiles_with_a_qos_override_play_the_override(ros_graph, tmp_path):
+    """An override replaces the adaptation (rosbag2: "Overriding QoS profile for topic"), so the
+    differing recorded profiles are not warned about."""
+    bag = _two_qos_bag(tmp_path, 9)
+    result = ros_graph.run([_exe('play'), str(bag), '--qos-override',
+                            'mixed:reliability=best_effort'], timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'different QoS profiles' not in result.stderr, result.stderr
+    assert '/mixed -> /mixed [std_msgs/msg/String] (best_effort, volatile, depth 10)' \
+        in result.stdout, result.stdout
+
+
+@pytest.mark.parametrize('version', [8, 9], ids=['v8', 'v9'])
+def test_two_qos_profiles_on_one_topic_info_lists_both(tmp_path, version):
+    bag = _two_qos_bag(tmp_path, version)
+    # metadata.yaml, and a single storage file (the profiles of its channel metadata)
+    for path in (bag, bag / f'{bag.name}.mcap'):
+        result = subprocess.run([_exe('info'), '--json', str(path)], capture_output=True,
+                                text=True, timeout=60)
+        assert result.returncode == 0, result.stderr
+        topics = {t['name']: t for t in json.loads(result.stdout)['topics']}
+        assert sorted(topics) == ['/mixed', '/same'] and topics['/mixed']['count'] == 10
+        assert [(p['reliability'], p['durability'], p['history'], p['depth'])
+                for p in topics['/mixed']['offered_qos_profiles']] == [
+            ('best_effort', 'volatile', 'unknown', 0), ('reliable', 'transient_local',
+                                                        'unknown', 0)]
+        assert [p['depth'] for p in topics['/same']['offered_qos_profiles']] == [5, 100]
+    result = subprocess.run([_exe('info'), str(bag)], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert ('Topic: /mixed | Type: std_msgs/msg/String | Count: 10 | Rate: 111.1 Hz | '
+            'Serialization Format: cdr | QoS: best_effort, volatile, unknown 0; '
+            'reliable, transient_local, unknown 0') in result.stdout, result.stdout
 
 
 # 8. metadata.yaml that is not UTF-8 --------------------------------------------------------

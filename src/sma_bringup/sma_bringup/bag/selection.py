@@ -7,6 +7,9 @@ namespace, the root, so ``joint_states`` and ``/joint_states`` are the same topi
 flag and the bag's names, and a flag that matches no topic of the bag is an error that says so
 (rosbag2 ignores such a flag silently). Topics whose serialization format is not CDR are
 refused: there is no converter for them (rosbag2: "Could not find converter for format ...").
+A topic with a QoS override gets no warning that its recorded publishers' profiles differed:
+rosbag2 then uses the override instead of adapting (here the override's policies are applied
+over the adapted profile, which for such a topic is the default one).
 """
 
 from __future__ import annotations
@@ -90,11 +93,12 @@ def select(topics: Sequence[TopicInfo], requested: Iterable[str] | None = None,
                                  f'{info.serialization_format!r}: could not find a converter '
                                  f'for it (only {list(PLAYABLE_FORMATS)!r} can be played; '
                                  f'leave the topic out with --topics)')
-        profile, notes = bq.adapt_offer_to_recorded_offers(info.offered_qos_profiles)
-        warnings += [f'{name}: {text}' for text in notes]
         out = remaps.get(name, name)
-        for key in (name, out):
-            if key in overrides:
-                profile = bq.apply_override(profile, overrides[key])
+        profile, notes = bq.adapt_offer_to_recorded_offers(info.offered_qos_profiles)
+        overridden = [key for key in (name, out) if key in overrides]
+        if not overridden:
+            warnings += [f'{name}: {text}' for text in notes]
+        for key in overridden:
+            profile = bq.apply_override(profile, overrides[key])
         chosen.append(PlayTopic(name=info.name, out=out, info=info, profile=profile))
     return chosen, warnings
