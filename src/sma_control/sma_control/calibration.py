@@ -31,9 +31,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import CalibrationError
 from .preheat import PreheatConfig
-from .self_sensing import (KINDS, LinearBendingMap, PairBending, SelfSensing, WireMap,
-                           features, hat_weights, heat_state, paper_bending_maps,
-                           table_features)
+from .self_sensing import (LinearBendingMap, PairBending, SelfSensing, heat_state,
+                           paper_bending_maps)
+from .wire_maps import (KINDS, TableMap, WireMap, features, hat_weights, make_map,
+                        table_features)
 
 __all__ = ['Record', 'run_sequence', 'calibration_currents', 'fit_maps', 'evaluate',
            'calibrate', 'calibrate_records', 'split_record', 'main', 'bending_angles',
@@ -231,11 +232,11 @@ def fit_maps(description: Any, record: Record, kind: str, *, threshold: float = 
             pred = f @ coef
             extra = {'coefficients': tuple(coef)}
         err = pred - e
-        maps[wid] = WireMap(wire=wid, kind=kind, r_ref=r_ref, r_scale=r_scale, i_scale=i_scale,
-                            r_range=(float(r.min()), float(r.max())),
-                            strain_range=(float(e.min()), float(e.max())),
-                            rms=float(np.sqrt(np.mean(err ** 2))),
-                            max_error=float(np.max(np.abs(err))), **extra)
+        maps[wid] = make_map(kind, wid, r_ref=r_ref, r_scale=r_scale, i_scale=i_scale,
+                             r_range=(float(r.min()), float(r.max())),
+                             strain_range=(float(e.min()), float(e.max())),
+                             rms=float(np.sqrt(np.mean(err ** 2))),
+                             max_error=float(np.max(np.abs(err))), **extra)
     return maps
 
 
@@ -279,7 +280,7 @@ def _fit_thermal(record: Record, j: int, skip: int, ok: NDArray[np.bool_], prest
         if best is None or score < best[0]:
             best = (score, float(tau), knots, values, pred)
     _, tau, knots, values, pred = best
-    extra = {'coefficients': tuple(values / values[0] - 1.0), 'r_knots': tuple(knots),
+    extra = {'coefficients': tuple(values / values[0] - 1.0), 'heat_knots': tuple(knots),
              'prestrain': prestrain, 'time_constant': tau}
     return float(values[0]), extra, pred
 
@@ -377,8 +378,8 @@ def monotone_table(wire: str, resistance: ArrayLike, value: ArrayLike) -> WireMa
     r_ref, r_scale = knots[0], max(knots[-1] - knots[0], 1e-6)
     x = tuple((k - r_ref) / r_scale for k in knots)
     coeffs = tuple(v for v in values for _ in range(2))
-    return WireMap(wire, 'table', r_ref, r_scale, coeffs, r_range=(knots[0], knots[-1]),
-                   strain_range=(min(values), max(values)), r_knots=x, i_knots=(0.0, 1.0))
+    return TableMap(wire, r_ref, r_scale, coeffs, r_range=(knots[0], knots[-1]),
+                    strain_range=(min(values), max(values)), r_knots=x, i_knots=(0.0, 1.0))
 
 
 def steady_maps(description: Any, *, floor: float = 0.05, dt: float = 0.02,
@@ -494,7 +495,7 @@ def evaluate(description: Any, record: Record, sensor: Any, settle: float = 1.0,
         if isinstance(sensor, SelfSensing):
             eps = sensor.update(r, i, record.dt)
         else:
-            eps = np.array([float(sensor[w].strain(r[j], i[j])) if np.isfinite(r[j])
+            eps = np.array([float(sensor[w].value(r[j], i[j])) if np.isfinite(r[j])
                             else np.nan for j, w in enumerate(wires)])
         if k < skip:
             continue

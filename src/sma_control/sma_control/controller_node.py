@@ -32,27 +32,19 @@ from __future__ import annotations
 import array
 import math
 import sys
-import threading
 from dataclasses import replace
 from typing import Any, Mapping
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import load_robot
-from sma_kinematics.runtime import StopSignals, freeze_heap, make_executor, set_thread_priority
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
@@ -63,7 +55,7 @@ from .controller_diagnostics import (DROP_WARN_TIME, KINEMATICS_TIMEOUT, NODE_NA
                                      wire_level, wire_status)
 from .controller_parameters import (CONTROL_RATE_RANGE, PRESET_PARAMETER, SETTING_NAMES,
                                     SETTING_PARAMETERS, STALE_TIMEOUT_CEILING,
-                                    STARTUP_PARAMETERS, USAGE, ControllerSettings,
+                                    STARTUP_PARAMETERS, ControllerSettings,
                                     build_settings, check_change, check_executor,
                                     check_sim_time, declarations, load_runtime_sensing,
                                     load_sensing)
@@ -73,21 +65,18 @@ from .feedforward import preset_times
 from .loop import ControlLoop, LoopConfig
 from .measurement import check_sample, describe_faults, nominal_resistance
 from .setpoints import SECTIONS, WIRES, SetpointStore
-from .supervision import (CallbackErrors, InputWatch, KinematicsWatch, OutputGuard,
-                          WireSupervisor)
+from .supervision import (CallbackErrors, InputWatch, KinematicsWatch, LogThrottle,
+                          OutputGuard, WireSupervisor)
 from .types import LoopOutput, WireMode
 
 __all__ = ['AUTOTUNE_HELD', 'AUTOTUNE_THREADS', 'CONTROL_RATE_RANGE', 'DROP_WARN_TIME',
            'KINEMATICS_TIMEOUT', 'MODE_CODES', 'NODE_NAME', 'OUTPUT_ERROR_TIME',
            'REJECT_WARN_TIME', 'STALE_TIMEOUT_CEILING', 'STATE_FIELDS', 'AutotuneRun',
-           'ControllerNode', 'ControllerSettings', 'build_settings', 'load_sensing', 'main',
-           'serve_autotune']
+           'ControllerNode', 'ControllerSettings', 'build_settings', 'load_sensing', 'main']
 
-EXIT_BAD_CONFIG = 2
 DIAGNOSTICS_PERIOD = 1.0        # s between periodic /diagnostics
 LOG_THROTTLE = 1.0              # s between repeated log lines of one kind
 EVENT_DIAG_PERIOD = 0.2         # s between event-triggered /diagnostics (rejects, clamps)
-SPIN_TIMEOUT = 0.1              # s, longest wait in spin_once: the reaction time to a signal
 SETPOINT_DEPTH = 5              # KEEP_LAST depth of the setpoint subscriptions
 
 #: Fields of ``~/state``: one JointState entry ``<wire>/<field>`` per wire and field, value in
@@ -109,12 +98,6 @@ def _stamp_seconds(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def _view(part: str, name: str) -> property:
-    """A node attribute standing for ``self.<part>.<name>`` (the state tests inspect)."""
-    return property(lambda self: getattr(getattr(self, part), name),
-                    lambda self, value: setattr(getattr(self, part), name, value))
-
-
 class ControllerNode(Node):
     """The controller node (see the module docstring).
 
@@ -123,17 +106,6 @@ class ControllerNode(Node):
     RobotDescriptionError, ControlError
         For a bad robot, calibration or parameter (the message names the value).
     """
-
-    _samples, _bad_samples = _view('inputs', 'samples'), _view('inputs', 'bad_samples')
-    _dropped, _stale = _view('inputs', 'dropped'), _view('inputs', 'stale')
-    _last_drop_time = _view('inputs', 'last_drop_time')
-    _stale_events = _view('inputs', 'stale_events')
-    _rejected = _view('setpoints', 'rejected')
-    _last_reject_reason = _view('setpoints', 'last_reject_reason')
-    _failed = _view('wires', 'failed')
-    _nonfinite_outputs = _view('output_guard', 'nonfinite_outputs')
-    _internal_errors, _last_internal_error = _view('errors', 'count'), _view('errors', 'last')
-    _autotune = _view('autotuner', 'run')
 
     def __init__(self, **kwargs: Any):
         super().__init__(NODE_NAME, **kwargs)
@@ -160,6 +132,7 @@ class ControllerNode(Node):
         self._apply_settings(self.settings, reload_calibration=False)
 
         # the parts (no ROS) and the node's own run-time state
+        self._throttled = LogThrottle(self.get_logger(), self._now, LOG_THROTTLE)
         self.inputs = InputWatch(self.wire_ids, d.id)
         self.wires = WireSupervisor([w.section for w in d.wires], self._on_wire_failed,
                                     self._on_wire_recovered)
@@ -177,7 +150,6 @@ class ControllerNode(Node):
                                       self.output_guard, self.errors, self.kinematics,
                                       self.autotuner)
         self._steps = 0
-        self._log_times: dict[str, float] = {}
         self._last_output: LoopOutput | None = None
         self._last_state_pub = -math.inf
         self._last_currents = np.zeros(self.n)        # A, last commanded
@@ -202,8 +174,8 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'sections', guard('sections', self._on_sections),
                                  qos_profile_sensor_data, raw=True)
         # ~/autotune blocks for the whole step: it is served by a helper node spun in a
-        # thread of its own (see serve_autotune), so the control callbacks keep running in
-        # order on the main executor
+        # thread of its own (controller_main.serve_autotune), so the control callbacks keep
+        # running in order on the main executor
         self.create_service(Trigger, '~/clear', guard('~/clear', self._on_clear,
                                                       self._service_failed))
         self.add_on_set_parameters_callback(guard('set_parameters', self._validate_parameters,
@@ -285,25 +257,6 @@ class ControllerNode(Node):
                                  clock=self._steady)
 
     # logging and errors -------------------------------------------------------------------
-    def _throttled(self, key: str, level: str, text: str) -> None:
-        """Log ``text`` at ``level`` ('error', 'warning' or 'info') at most once per
-        :data:`LOG_THROTTLE` per ``key``.
-
-        One call site per severity: rclpy remembers the severity of each logging call site
-        and raises ValueError when one site logs at another level.
-        """
-        now = self._now()
-        if now - self._log_times.get(key, -math.inf) < LOG_THROTTLE:
-            return
-        self._log_times[key] = now
-        logger = self.get_logger()
-        if level == 'error':
-            logger.error(text)
-        elif level == 'warning':
-            logger.warning(text)
-        else:
-            logger.info(text)
-
     def _guarded(self, what: str, callback: Any, on_error: Any = None) -> Any:
         """``callback`` wrapped so that no exception escapes into the executor.
 
@@ -545,87 +498,12 @@ class ControllerNode(Node):
         self.pub_command.wait_for_all_acked(Duration(seconds=0.5))
 
 
-def serve_autotune(node: ControllerNode) -> tuple[Node, MultiThreadedExecutor]:
-    """Serve ``<node>/autotune`` from a hidden helper node spun in a daemon thread.
-
-    The service call blocks for the whole identification step while the samples that drive
-    it are handled by the main executor. (An async callback would starve rclpy 7's
-    executors, and a multi-threaded main executor would run queued samples out of order.)
-    The helper's own executor is multi-threaded with a reentrant group, so that a second
-    call during a run is answered at once (refused, see :meth:`Autotuner.serve`) instead of
-    queueing behind the first and running after it.
-    """
-    helper = Node(f'_{node.get_name()}_autotune', namespace=node.get_namespace(),
-                  context=node.context)
-    helper.create_service(Trigger, f'{node.get_fully_qualified_name()}/autotune',
-                          node._guarded('~/autotune', node._on_autotune, node._service_failed),
-                          callback_group=ReentrantCallbackGroup())
-    executor = MultiThreadedExecutor(num_threads=AUTOTUNE_THREADS, context=node.context)
-    executor.add_node(helper)
-    threading.Thread(target=executor.spin, name='autotune', daemon=True).start()
-    return helper, executor
-
-
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run sma_control controller``; returns the exit code."""
-    argv = sys.argv[1:] if args is None else list(args)
-    user = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
-    if '-h' in user or '--help' in user:
-        print(USAGE, end='')
-        return 0
-    with StopSignals() as stop:
-        try:
-            # own signal handling: the context must outlive Ctrl-C for the final zero command
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        except _rclpy.RCLError as exc:                 # unparsable --ros-args
-            print(f'{NODE_NAME}: error: {exc}'.splitlines()[0], file=sys.stderr)
-            return EXIT_BAD_CONFIG
-        return _run(stop)
+    """Entry point of ``ros2 run sma_control controller``; returns the exit code (see
+    :mod:`sma_control.controller_main`)."""
+    from .controller_main import main as run
 
-
-def _run(stop: StopSignals) -> int:
-    """Create the node and spin it until ``stop`` is set; the exit code."""
-    node = None
-    executor = None
-    helper = None
-    try:
-        try:
-            node = ControllerNode()
-        except (RobotDescriptionError, ControlError, KeyError, ValueError, TypeError,
-                rclpy.exceptions.ParameterException) as exc:
-            print(f'{NODE_NAME}: error: {exc}'.splitlines()[0], file=sys.stderr)
-            return EXIT_BAD_CONFIG
-        executor = make_executor(node.executor_kind)
-        executor.add_node(node)
-        helper = serve_autotune(node)
-        set_thread_priority(node.thread_priority, node.get_logger())
-        freeze_heap()
-        while not stop.is_set() and rclpy.ok():
-            try:
-                # bounded waits: a signal is acted on within SPIN_TIMEOUT even when no
-                # sample arrives (the events executor waits in C++)
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-            except ExternalShutdownException:
-                raise
-            except Exception as exc:     # noqa: BLE001 -- backstop: keep spinning, safe
-                node._internal_error('executor', exc)
-                node._step_failed(None)
-    except ExternalShutdownException:
-        pass
-    finally:
-        if helper is not None:
-            helper[1].shutdown(timeout_sec=1.0)
-            helper[0].destroy_node()
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            try:
-                node.command_zero()
-            except Exception:      # the context may already be gone (external shutdown)
-                pass
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run(args)
 
 
 if __name__ == '__main__':

@@ -21,7 +21,7 @@ from sma_kinematics.runtime import EXECUTORS, THREAD_PRIORITY_RANGE
 from .errors import ControlConfigError
 from .feedforward import TABLE_I_TRIALS, preset_times
 from .identification import RULES
-from .loop import LoopConfig, calibration_path
+from .loop_config import LoopConfig, calibration_path
 from .pid import PidConfig
 from .preheat import PreheatConfig
 from .self_sensing import SelfSensing

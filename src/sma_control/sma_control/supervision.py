@@ -22,7 +22,7 @@ Times are in seconds: arrival times on the steady clock, stamps on the samples' 
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -278,3 +278,42 @@ class CallbackErrors:
         self.last = f'{what}: {text}'
         self.last_time = now
         return text
+
+
+class LogThrottle:
+    """Log a line of a kind at most once per ``period`` [s]: ``throttle(key, level, text)``
+    with ``level`` 'error', 'warning' or 'info'.
+
+    One call site per severity: rclpy remembers the severity of each logging call site and
+    raises ValueError when one site logs at another level.
+
+    Parameters
+    ----------
+    logger : rclpy logger (or anything with ``error``, ``warning`` and ``info``)
+    now : callable
+        Steady time [s].
+    period : float
+        [s] between two lines of one key.
+    """
+
+    def __init__(self, logger: Any, now: Callable[[], float], period: float):
+        self.logger = logger
+        self.now = now
+        self.period = period
+        self._times: dict[str, float] = {}
+
+    def reset(self) -> None:
+        """Forget when each key last logged: its next line is logged."""
+        self._times.clear()
+
+    def __call__(self, key: str, level: str, text: str) -> None:
+        now = self.now()
+        if now - self._times.get(key, -math.inf) < self.period:
+            return
+        self._times[key] = now
+        if level == 'error':
+            self.logger.error(text)
+        elif level == 'warning':
+            self.logger.warning(text)
+        else:
+            self.logger.info(text)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from sma_control.calibration import calibration_currents, main
-from sma_control.self_sensing import KINDS, SelfSensing
+from sma_control.self_sensing import SelfSensing
+from sma_control.wire_maps import KINDS
 from sma_kinematics.robot_description import load_robot
 
 
@@ -41,7 +42,7 @@ def test_cli_writes_a_file_the_controller_loads(tmp_path, capsys):
     assert set(sensing.heating_currents) == set(sensing.cooling_currents) == set(d.wire_ids)
     m_heat, m_cool = sensing.heating_currents['s1_left'], sensing.cooling_currents['s1_left']
     r = np.linspace(11.9, 12.4, 6)
-    assert np.all(m_heat.strain(r) > m_cool.strain(r) + 0.03)
+    assert np.all(m_heat.value(r) > m_cool.value(r) + 0.03)
 
 
 @pytest.mark.parametrize('argv', [['--robot', 'fish_3segment'],

@@ -669,18 +669,18 @@ def test_mixed_severity_logs_and_callback_errors_never_raise(node_factory):
     out of the callback and end the spin. Every kind of failure, in every order, now returns;
     an exception inside a callback is caught by its guard, counted and reported ERROR."""
     node = node_factory(calibration='none')
-    node._log_times.clear()
+    node._throttled.reset()
     node._on_wire_setpoint(_js(['w9'], [7.0]))                         # warning
     node._on_wire_states(_sample(1.0, [7.0, 7.0], [0.0, 0.0], ('w1', 'w2')))  # error
-    node._log_times.clear()                                            # not throttled again
+    node._throttled.reset()                                            # not throttled again
     node._on_section_setpoint(_js(['s1/kappa'], [math.nan]))           # warning
     node._on_wire_states(_sample(1.005, [7.0], [0.0, 0.0, 0.0]))        # error
-    assert node._rejected == 2 and node._bad_samples == 2
+    assert node.setpoints.rejected == 2 and node.inputs.bad_samples == 2
     st = node._node_status()
     assert level(st) == 2 and 'wire_states unusable' in st.message
     boom = node._guarded('test callback', lambda: 1.0 / 0.0)
     assert boom() is None
-    assert node._internal_errors == 1
+    assert node.errors.count == 1
     assert values(node._node_status())['last_internal_error'].startswith(
         'test callback: ZeroDivisionError')
     # the control step's guard commands zero on every wire
@@ -717,20 +717,20 @@ def test_broken_wire_fails_zeroed_section_dropped_then_recovers(node_factory):
     assert 0.3 <= (k_fail + 1) * 0.005 <= 0.3 + 0.011, k_fail
     assert np.all(lost[k_fail:, 0] == 0.0)
     assert np.all(lost[:, 1:] < 0.9 * 0.6) and np.all(lost[k_fail + 1:, 1:] == 0.0)
-    assert 0 in node._failed
+    assert 0 in node.wires.failed
     st = node._node_status()
     assert level(st) == 2 and "wire 'w1' failed" in st.message, st.message
     assert values(st)['failed_wires'] == 'w1'
     w1, w2 = node._wire_status(0, 0), node._wire_status(1, 0)
     assert level(w1) == 2 and 'not measurable' in w1.message
     assert level(w2) == 0
-    n = node._rejected
+    n = node.setpoints.rejected
     node._on_section_setpoint(_js(['s1/kappa'], [3.0]))
     node._on_wire_setpoint(_js(['w2'], [6.9]))
-    assert node._rejected == n + 2 and 'failed wire' in node._last_reject_reason
+    assert node.setpoints.rejected == n + 2 and 'failed wire' in node.setpoints.last_reject_reason
     # readings back (the sensing current flows again): recovered after 0.3 s
     feed(0.32, 7.0, 0.02)
-    assert not node._failed
+    assert not node.wires.failed
     node._on_wire_setpoint(_js(['w1'], [6.9]))
     again = np.array(feed(0.5, 7.0, 0.3))
     assert again[-1][0] > 0.1
@@ -749,10 +749,10 @@ def test_broken_wire_clear_resets_the_failure(node_factory):
     for _ in range(70):
         t += 0.005
         node._on_wire_states(_sample(t, [math.nan, 7.0, 7.0], [0.0, 0.02, 0.02]))
-    assert 0 in node._failed
+    assert 0 in node.wires.failed
     res = node._on_clear(Trigger.Request(), Trigger.Response())
     assert res.success and "failed wires ['w1'] reset" in res.message
-    assert not node._failed and level(node._wire_status(0, 0)) == 0
+    assert not node.wires.failed and level(node._wire_status(0, 0)) == 0
 
 
 @pytest.mark.parametrize('driver_rate, jitter, expected', [
@@ -772,7 +772,7 @@ def test_decimation_by_sample_period_tolerates_jitter(node_factory, driver_rate,
     stamps = 30.0 + np.arange(n) / driver_rate + rng.uniform(-jitter, jitter, n)
     for s in stamps:
         node._on_wire_states(_sample(float(s), [7.0, 7.0, 7.0], [0.02] * 3))
-    assert node._samples == n
+    assert node.inputs.samples == n
     assert node._steps == pytest.approx(expected * n, abs=2)
 
 

@@ -98,7 +98,7 @@ def test_spoofed_samples_dropped_counted_reported_and_leave_no_trace(node_factor
     assert np.array(spoofed.sent)[-100:, 0].min() > 0.15          # w1 still pulls
     kappa = [s.truth().arcs[0].kappa for s in sims]
     assert kappa[1] == kappa[0] and 2.0 < kappa[0] < 5.0, kappa
-    assert spoofed._dropped == 5 and spoofed._samples == clean._samples == 400
+    assert spoofed.inputs.dropped == 5 and spoofed.inputs.samples == clean.inputs.samples == 400
     st = spoofed._node_status()
     assert level(st) == 1, st.message
     assert st.message.startswith('wire_states samples dropped as implausible: 5 so far, '
@@ -109,7 +109,7 @@ def test_spoofed_samples_dropped_counted_reported_and_leave_no_trace(node_factor
     assert v['last_dropped_sample'].startswith('w1 resistance inf Ohm')
     assert level(clean._node_status()) == 0
     # WARN for DROP_WARN_TIME after the last drop, then OK; the count stays
-    spoofed._last_drop_time -= DROP_WARN_TIME
+    spoofed.inputs.last_drop_time -= DROP_WARN_TIME
     assert level(spoofed._node_status()) == 0
     assert values(spoofed._node_status())['dropped_samples'] == '5'
 
@@ -129,7 +129,7 @@ def test_only_implausible_samples_end_in_the_stale_safe_state(node_factory):
         node._on_wire_states(_sample(t, [1e308, 6.7, 6.7], [0.3, 0.15, 0.15]))
         node._watch_input()
         time.sleep(DT)
-    assert node._stale and node._stale_events == 1
+    assert node.inputs.stale and node.inputs.stale_events == 1
     np.testing.assert_array_equal(node.sent[-1], np.zeros(3))
     st = node._node_status()
     assert level(st) == 2 and 'implausible samples dropped' in st.message, st.message
@@ -153,7 +153,7 @@ def test_nonfinite_output_is_replaced_by_zero_counted_and_reported(node_factory)
     node._on_wire_states(_sample(10.005, [6.7] * 3, [0.15] * 3))
     last = node.sent[-1]
     assert np.all(np.isfinite(last)) and last[1] == 0.0 and last[0] > 0.0, last
-    assert node._nonfinite_outputs == 2
+    assert node.output_guard.nonfinite_outputs == 2
     st = node._node_status()
     assert level(st) == 2 and st.message == 'non-finite current for w2 replaced by 0 A (2 so far)'
     assert values(st)['nonfinite_outputs'] == '2'
@@ -191,7 +191,7 @@ def test_property_node_never_publishes_a_nonfinite_current(node_factory):
         sent = np.array(node.sent[start:])
         assert sent.size and np.all(np.isfinite(sent)), sent
         assert np.all((sent >= 0.0) & (sent <= 0.6 + 1e-12)), sent
-        assert node._internal_errors == 0, node._last_internal_error
+        assert node.errors.count == 0, node.errors.last
     check()
 
 
@@ -234,7 +234,7 @@ def test_stale_watch_runs_on_the_steady_clock_with_sim_time_and_no_clock(node_fa
         executor.spin_once(timeout_sec=0.02)
     executor.remove_node(node)
     executor.shutdown()
-    assert node._stale and node._stale_events == 1
+    assert node.inputs.stale and node.inputs.stale_events == 1
     np.testing.assert_array_equal(node.sent[-1], np.zeros(3))
     st = node._node_status()
     assert level(st) == 2 and st.message.startswith('wire_states stale'), st.message
@@ -289,15 +289,15 @@ def test_autotune_one_run_at_a_time_parameters_held_fit_bounded(node_factory):
         assert not r.success
         assert r.message.startswith("refused: autotune of 'w2' already running (~"), r.message
         assert r.message.endswith('s left); one run at a time')
-    _feed_until(node, sim, t, lambda: node._autotune is not None
-                and node._autotune.start is not None, 1.0)
+    _feed_until(node, sim, t, lambda: node.autotuner.run is not None
+                and node.autotuner.run.start is not None, 1.0)
     _feed_until(node, sim, t, lambda: False, 0.5)
     held = node.set_parameters([Parameter('kp', value=5.0)])[0]
     assert not held.successful and held.reason.startswith(
         "parameters ['kp'] are held by the running autotune of 'w2' until it ends"), held.reason
     assert not node.set_parameters([Parameter('autotune_wire', value='w3')])[0].successful
     assert node.set_parameters([Parameter('max_current', value=0.55)])[0].successful
-    _feed_until(node, sim, t, lambda: node._autotune is None, 10.0)
+    _feed_until(node, sim, t, lambda: node.autotuner.run is None, 10.0)
     for th in threads:
         th.join(timeout=10.0)
     done = [r for r in results if r not in refused]

@@ -23,9 +23,10 @@ from sma_control.feedforward import preset_times
 from sma_control.loop import ControlLoop, LoopConfig, calibration_path
 from sma_control.pair_law import wire_time_constant
 from sma_control.preheat import PreheatConfig, cooling_limited_frequency, floor_temperature_rise
-from sma_control.self_sensing import (FISH_REST_RESISTANCE, SelfSensing, WireMap, heat_state,
+from sma_control.self_sensing import (FISH_REST_RESISTANCE, SelfSensing, heat_state,
                                       paper_bending_maps)
 from sma_control.types import WireMode
+from sma_control.wire_maps import WireMap
 from sma_kinematics.robot_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
@@ -122,7 +123,7 @@ def test_driven_wire_without_a_reading_holds_at_the_floor(fish, fish_sensing):
 def test_core_modules_do_not_import_rclpy():
     pkg = Path(__file__).resolve().parents[1] / 'sma_control'
     for path in pkg.glob('*.py'):
-        if path.name == 'controller_node.py':
+        if path.name in ('controller_node.py', 'controller_main.py'):     # the ROS adapter
             continue
         tree = ast.parse(path.read_text())
         names = {a.name.split('.')[0] for n in ast.walk(tree) if isinstance(n, ast.Import)
@@ -288,8 +289,8 @@ def test_fish_pair_strains_follow_the_measured_sample(fish, fish_steady_sensing)
     b = pairs.pair_strains(np.full(6, 0.07), theta)
     assert np.array_equal(a, b)
     assert theta == pairs.bending(a, r, i, maps)              # the strains play no part
-    s1 = float(maps['s1_left'].strain(12.30, 0.05))
-    s2 = float(maps['s2_right'].strain(12.40, 0.27))
+    s1 = float(maps['s1_left'].value(12.30, 0.05))
+    s2 = float(maps['s2_right'].value(12.40, 0.27))
     assert theta[0] == pytest.approx(s1, abs=1e-12) and s1 > math.radians(20.0)
     assert theta[1] == pytest.approx(-s2, abs=1e-12) and s2 > math.radians(5.0)
     arcs = arcs_from_strains(fish, a)
@@ -572,7 +573,7 @@ def test_goergen_setpoint_lead_pulls_ahead_along_the_setpoint_rate():
 def test_run_time_changes_apply_to_every_wire(fish):
     loop = ControlLoop(fish, LoopConfig.from_description(fish, load_calibration=False))
     loop.set_gains(3.0, 0.7, 0.05)
-    assert all(p.config.kp == 3.0 and p.config.ti == 0.7 for p in loop._pids)
+    assert all(p.config.kp == 3.0 and p.config.ti == 0.7 for p in (d.strain for d in loop._drives))
     loop.set_gains(0.5, 0.3, 0.0, pair=True)
     assert loop.config.pair_pid.kp == 0.5
     loop.set_current_limit(0.3)
@@ -589,7 +590,8 @@ def test_resistance_pid_gains_and_contraction_cap(fish):
     loop = ControlLoop(fish, LoopConfig.from_description(fish, load_calibration=False))
     assert loop.config.resistance_pid.kp == 0.4                     # the fish's YAML block
     loop.set_gains(0.3, 1.2, 0.0, resistance=True)
-    assert all(p.config.kp == 0.3 and p.config.ti == 1.2 for p in loop._rpids)
+    pids = [d.resistance for d in loop._drives]
+    assert all(p.config.kp == 0.3 and p.config.ti == 1.2 for p in pids)
     # a target far below reach never drives the wire beyond contraction_current (0.34 A)
     loop.set_wire_setpoint('s1_left', 11.0)
     for k in range(100):
@@ -604,9 +606,9 @@ def test_steady_bending_map_matches_an_independent_staircase(fish_steady_sensing
     simulator (heating: 0.27 A -> 12.419 Ω, 13.5 deg; 0.28 A -> 12.257 Ω, 26.6 deg; cooling:
     0.21 A -> 12.126 Ω, 34.6 deg): within 1 deg of the central angle; monotone."""
     m = fish_steady_sensing.bending_maps['s1_left']
-    got = np.degrees(m.strain(np.array([12.419, 12.257, 12.126])))
+    got = np.degrees(m.value(np.array([12.419, 12.257, 12.126])))
     np.testing.assert_allclose(got, [13.5, 26.6, 34.6], atol=1.0)
-    grid = np.degrees(m.strain(np.linspace(11.7, 12.5, 200)))
+    grid = np.degrees(m.value(np.linspace(11.7, 12.5, 200)))
     assert np.all(np.diff(grid) <= 1e-12)
 
 
@@ -643,6 +645,6 @@ def test_goergen_thermal_map_is_geometric_when_cold_and_corrects_a_hot_wire():
     np.testing.assert_allclose(heat_state(np.full(400, r0[0]), np.full(400, 0.4), DT,
                                           m.time_constant),
                                0.16 * r0[0] * -np.expm1(-t / m.time_constant), rtol=1e-9)
-    rise = float(np.interp(0.16 * r0[0], m.r_knots, m.coefficients))
+    rise = float(np.interp(0.16 * r0[0], m.heat_knots, m.coefficients))
     assert 0.002 < rise < 0.008
     assert hot.strains[0] == pytest.approx(1.021 / math.sqrt(1.0 + rise) - 1.0, abs=1e-4)

@@ -192,6 +192,7 @@ def test_property_implausible_samples_leave_no_trace(recordings, robot):
         by_position: dict[int, list] = {}
         for k, values, dt, now in bad:
             by_position.setdefault(k, []).append((values, dt, now))
+        last = np.zeros(n)                  # the currents of the last valid sample [A]
         for k in range(60):
             r, i = rows[start + k]
             for values, dt, now in by_position.get(k, []):
@@ -202,9 +203,10 @@ def test_property_implausible_samples_leave_no_trace(recordings, robot):
                         rb[j] = nominal     # a NaN current is impossible with a finite R only
                 out = spoofed.update(rb, ib, dt, now)
                 assert out.state.stale and out.state.extra['dropped'], (rb, ib)
-                np.testing.assert_array_equal(out.currents, spoofed._last_currents)
+                np.testing.assert_array_equal(out.currents, last)
             t = (k + 1) * DT
             a, b = clean.update(r, i, DT, t), spoofed.update(r, i, DT, t)
+            last = b.currents
             np.testing.assert_array_equal(b.currents, a.currents)
             np.testing.assert_array_equal(b.strains, a.strains)
             assert b.state.modes == a.state.modes

@@ -9,8 +9,8 @@ import pytest
 
 from sma_control.calibration import Record, fit_maps
 from sma_control.errors import CalibrationError
-from sma_control.self_sensing import (FISH_SLOPE, LinearBendingMap, PairBending, SelfSensing,
-                                      WireMap)
+from sma_control.self_sensing import FISH_SLOPE, LinearBendingMap, PairBending, SelfSensing
+from sma_control.wire_maps import KINDS, MAP_KINDS, BranchesMap, WireMap, make_map
 from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
 from sma_kinematics.robot_description import load_robot
@@ -29,9 +29,9 @@ def test_fish_paper_map_reads_beta_from_resistance(r, beta):
     sec = FISH.sections[0]
     arcs = [Arc(2 * math.radians(beta) / sec.length, 0.0, sec.length)] + \
         [Arc(0.0, 0.0, s.length) for s in FISH.sections[1:]]
-    assert float(m.strain(r)) == pytest.approx(wire_strains(FISH, arcs)[0], abs=2e-6)
+    assert float(m.value(r)) == pytest.approx(wire_strains(FISH, arcs)[0], abs=2e-6)
     if beta > 5.0:    # below the chord's crossover (a few degrees) strain(beta) is not monotone
-        assert m.resistance(float(m.strain(r))) == pytest.approx(r, abs=1e-3)
+        assert m.resistance(float(m.value(r))) == pytest.approx(r, abs=1e-3)
     assert FISH_SLOPE == -0.0245
 
 
@@ -59,7 +59,7 @@ def test_fits_recover_a_known_map(kind):
     rec = synthetic_record(fn)
     m = fit_maps(_One, rec, kind, settle=0.0)['w']
     r, i = np.array([11.7, 12.0, 12.3]), np.array([0.1, 0.3, 0.45])
-    np.testing.assert_allclose(m.strain(r, i), fn(r, i), atol=2e-4)
+    np.testing.assert_allclose(m.value(r, i), fn(r, i), atol=2e-4)
     assert m.rms < 2e-4
 
 
@@ -80,8 +80,8 @@ def test_maps_round_trip_through_yaml(tmp_path):
 
 
 def test_branch_follows_the_sign_of_the_resistance_rate():
-    maps = {'s1_left': WireMap('s1_left', 'branches', 12.0, 1.0, (0.03, 0.0, 0.0, 0.0),
-                               cooling=(0.05, 0.0, 0.0, 0.0))}
+    maps = {'s1_left': BranchesMap('s1_left', 12.0, 1.0, (0.03, 0.0, 0.0, 0.0),
+                                   cooling=(0.05, 0.0, 0.0, 0.0))}
     s = SelfSensing(FISH.wire_ids, maps, branch_threshold=0.05, filter_time=0.05)
     i = np.full(6, 0.3)
     for r in np.linspace(12.4, 12.0, 20):                # falling R: heating
@@ -105,9 +105,25 @@ def test_pair_bending_inverts_the_chord_geometry():
 
 def test_bad_map_entries_raise():
     with pytest.raises(CalibrationError, match='coefficients'):
-        WireMap('w', 'linear', 12.0, 1.0, (1.0,))
+        make_map('linear', 'w', r_ref=12.0, r_scale=1.0, coefficients=(1.0,))
     with pytest.raises(CalibrationError, match="'spline'"):
-        WireMap('w', 'spline', 12.0, 1.0, (1.0, 2.0))
+        make_map('spline', 'w', r_ref=12.0, r_scale=1.0, coefficients=(1.0, 2.0))
+    with pytest.raises(CalibrationError, match="'spline'"):
+        WireMap.from_dict('w', {'kind': 'spline', 'r_ref': 12.0, 'r_scale': 1.0,
+                                'coefficients': [1.0, 2.0]})
+    with pytest.raises(CalibrationError, match='cooling'):
+        make_map('branches', 'w', r_ref=12.0, r_scale=1.0, coefficients=(1.0, 0, 0, 0))
+    with pytest.raises(CalibrationError, match='i_split'):
+        make_map('regimes', 'w', r_ref=12.0, r_scale=1.0, coefficients=(1.0, 0, 0, 0),
+                 cooling=(1.0, 0, 0, 0))
+    with pytest.raises(CalibrationError, match='heat_knots'):
+        make_map('linear', 'w', r_ref=12.0, r_scale=1.0, coefficients=(1.0, 0.0),
+                 heat_knots=(0.0, 1.0))
+
+
+def test_every_map_kind_is_registered_by_its_file_name():
+    assert KINDS == ('linear', 'branches', 'current', 'regimes', 'table', 'thermal')
+    assert all(MAP_KINDS[k].kind == k for k in KINDS)
 
 
 @pytest.mark.parametrize('robot', ['fish_3segment', 'goergen_3wire'])
@@ -131,9 +147,9 @@ def test_one_sample_reads_as_the_array_path(robot):
         r = rng.uniform(lo - 0.3 * span, hi + 0.3 * span, 200)
         i = rng.uniform(-0.1, 0.7, 200)
         heat = rng.uniform(0.0, 3.0, 200) if m.kind == 'thermal' else None
-        array = m.strain(r, i, heat=heat)
-        one = [float(m.strain(r[k], i[k], heat=None if heat is None else heat[k]))
+        array = m.value(r, i, heat=heat)
+        one = [float(m.value(r[k], i[k], heat=None if heat is None else heat[k]))
                for k in range(r.size)]
         assert np.allclose(one, array, rtol=0.0, atol=1e-12, equal_nan=True), m.wire
-        assert math.isnan(float(m.strain(math.nan, 0.2)))
+        assert math.isnan(float(m.value(math.nan, 0.2)))
     assert kinds <= {'table', 'linear', 'thermal'} and kinds, kinds

@@ -1,0 +1,170 @@
+"""Each wire's resistance straight and cold: the reference of its geometric strain and of the
+scale that maps a wire of another batch onto its calibration.
+
+:class:`RestResistance` takes every sample the control loop accepts and keeps, per wire,
+
+- the rest resistance [Ω]: from the calibrated strain map at the wire's prestrain where there is
+  one, else the mean of its first ``REST_SAMPLES`` cold readings (current at most
+  ``passive_current``);
+- the resistance scale (``control.rescale_threshold``): calibrated / measured rest resistance,
+  set once from the first cold readings when they differ from the calibration by more than the
+  threshold, so that the self-sensing maps see the resistance the calibrated wire would read;
+- the passive wires' strain from geometry alone (``control.passive_geometry``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import CalibrationError
+
+__all__ = ['RestResistance', 'REST_SAMPLES', 'COLD_WAIT']
+
+REST_SAMPLES = 20   # cold readings averaged into a wire's rest resistance
+COLD_WAIT = 0.3     # s a wire to be driven stays at the floor for its cold readings, at most
+
+
+class RestResistance:
+    """Rest resistance, resistance scale and geometric passive strain of a robot's wires.
+
+    Parameters
+    ----------
+    wire_ids : sequence of str
+    prestrain : (n,) array
+        Each wire's installed strain [1].
+    config : LoopConfig
+        Read for ``sensing``, ``passive_current``, ``rescale_threshold``, ``preheat.floor``
+        and ``passive_geometry``; :meth:`reset` takes a new one.
+    """
+
+    def __init__(self, wire_ids: tuple[str, ...], prestrain: NDArray, config: Any):
+        self.wire_ids = tuple(wire_ids)
+        self._prestrain = np.asarray(prestrain, dtype=float)
+        self.reset(config)
+
+    def reset(self, config: Any) -> None:
+        """Forget every reading; the calibrated rest resistances of ``config`` apply."""
+        self.config = config
+        n = len(self.wire_ids)
+        self.rest = self.calibrated()
+        self._rest_count = np.where(np.isfinite(self.rest), REST_SAMPLES, 0.0)
+        self._cold_r = np.zeros(n)           # mean of the first cold readings [Ω]
+        self._cold_count = np.zeros(n)
+        self._cold_wait = np.zeros(n)        # s a driven wire waited for them
+        #: calibrated / measured rest resistance of each wire [1]
+        self.scale = np.ones(n)
+
+    def calibrated(self) -> NDArray:
+        """Each wire's resistance [Ω] straight and cold (at its prestrain), from the calibration.
+
+        The reference of the passive wires' geometric strain. From the calibrated map rather
+        than from readings, so a controller started (or restarted, or fed a replayed bag) while
+        the robot is bent senses the same strains as one started on a straight robot. NaN where
+        there is no map: the mean of the first cold readings is used there.
+        """
+        rest = np.full(len(self.wire_ids), np.nan)
+        sensing = self.config.sensing
+        if sensing is None:
+            return rest
+        for j, wid in enumerate(self.wire_ids):
+            m = sensing.maps.get(wid)
+            if m is None:
+                continue
+            try:
+                value = m.resistance(float(self._prestrain[j]), self.config.passive_current)
+            except (ValueError, ArithmeticError):
+                continue
+            if math.isfinite(value) and value > 0.0:
+                rest[j] = value
+        return rest
+
+    def learn(self, r: NDArray, i_meas: NDArray, flags: list[str]) -> None:
+        """Take one accepted sample: resistances [Ω] (NaN: unmeasured) and currents [A];
+        a wire found rescaled appends its warning to ``flags``."""
+        self._learn_rest(r, i_meas)
+        self._learn_scale(r, i_meas, flags)
+
+    def _learn_rest(self, r: NDArray, i_meas: NDArray) -> None:
+        """Running mean of each wire's first REST_SAMPLES finite readings taken cold.
+
+        One reading carries the ADC's noise (about 0.4 % of R at the sensing current, i.e.
+        0.25 % of strain); the mean of REST_SAMPLES brings it below 0.1 % of R, so the strains
+        sensed from it do not depend on which sample happened to come first.
+        """
+        take = (self._rest_count < REST_SAMPLES) & np.isfinite(r) \
+            & (np.abs(i_meas) <= self.config.passive_current)
+        if not np.any(take):
+            return
+        n = self._rest_count[take] + 1.0
+        prev = np.where(np.isfinite(self.rest[take]), self.rest[take], 0.0)
+        self.rest[take] = prev + (r[take] - prev) / n
+        self._rest_count[take] = n
+
+    def _learn_scale(self, r: NDArray, i_meas: NDArray, flags: list[str]) -> None:
+        """Each wire's resistance scale (``rescale_threshold``) from its first cold readings."""
+        threshold = self.config.rescale_threshold
+        if threshold <= 0.0:
+            return
+        take = (self._cold_count < REST_SAMPLES) & np.isfinite(r) & (r > 0.0) \
+            & (np.abs(i_meas) <= self.config.passive_current)
+        if not np.any(take):
+            return
+        n = self._cold_count[take] + 1.0
+        self._cold_r[take] += (r[take] - self._cold_r[take]) / n
+        self._cold_count[take] = n
+        for j in np.flatnonzero(take & (self._cold_count >= REST_SAMPLES)):
+            cal = self._scale_reference(j)
+            ratio = float(self._cold_r[j] / cal) if math.isfinite(cal) else 1.0
+            if abs(ratio - 1.0) > threshold:
+                self.scale[j] = 1.0 / ratio
+                flags.append(f'wire {self.wire_ids[j]!r} reads {100.0 * (ratio - 1.0):+.1f} % '
+                             f'against its calibrated rest resistance {cal:.4g} Ohm: its '
+                             f'readings are scaled by {1.0 / ratio:.4f} for the self-sensing '
+                             f'maps (recalibrate: python -m sma_control.calibration)')
+
+    def _scale_reference(self, j: int) -> float:
+        """Wire j's calibrated resistance [Ω] straight at the sensing current: from its
+        bending map where it has one (the map its section is sensed by), else its strain map
+        at its prestrain; NaN without either."""
+        sensing = self.config.sensing
+        bm = sensing.bending_maps.get(self.wire_ids[j]) if sensing is not None else None
+        if bm is None:
+            return float(self.calibrated()[j])
+        try:
+            return float(bm.resistance(0.0, current=self.config.preheat.floor))
+        except CalibrationError:
+            return math.nan
+
+    def scale_pending(self, j: int, dt: float) -> bool:
+        """Wire j's resistance scale still wants cold readings (for at most COLD_WAIT)."""
+        if self.config.rescale_threshold <= 0.0 or self._cold_count[j] >= REST_SAMPLES:
+            return False
+        self._cold_wait[j] += dt
+        return self._cold_wait[j] < COLD_WAIT
+
+    def passive_strains(self, eps: NDArray, r: NDArray, i_meas: NDArray, wires: NDArray
+                        ) -> NDArray:
+        """Strain of the cold passive ``wires`` (indices; the spatial sections') from geometry.
+
+        A wire at the pre-heat floor stays martensite at a constant temperature, so its
+        resistance R = ρ_M L²/V changes with its length only: ε = (1 + ε_pre)·sqrt(R/R_rest)
+        − 1 with R_rest the rest resistance (straight, at prestrain ε_pre). This replaces the
+        calibrated map there (``control.passive_geometry``), whose fit is weakest at the floor
+        current, where the ADC resolves R coarsely.
+        """
+        cfg = self.config
+        if not cfg.passive_geometry or not wires.size:
+            return eps
+        j = wires
+        cold = (np.abs(i_meas[j]) <= cfg.passive_current) & np.isfinite(r[j]) \
+            & np.isfinite(self.rest[j])
+        if not np.any(cold):
+            return eps
+        out = eps.copy()
+        jc = j[cold]
+        out[jc] = (1.0 + self._prestrain[jc]) * np.sqrt(r[jc] / self.rest[jc]) - 1.0
+        return out
