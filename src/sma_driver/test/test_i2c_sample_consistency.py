@@ -147,3 +147,105 @@ def test_steps_within_the_tolerance_keep_every_reading():
             np.testing.assert_allclose(sample.resistance, 12.0, rtol=GLITCH_LIMIT)
     finally:
         backend.close()
+
+
+def loop_run(backend: I2cBackend, clock: BusClock, currents, seconds: float,
+             seed: int) -> SimpleNamespace:
+    """The driver's loop for ``seconds`` [s] of simulated time; ``currents(rng, previous)``
+    gives each loop's currents [A]. Returns the relative resistance error of every finite
+    reading, the share of NaN readings and the longest NaN run [samples] on any wire."""
+    rng = np.random.default_rng(seed)
+    ohms = OHMS
+    errors: list[np.ndarray] = []
+    missing: list[np.ndarray] = []
+    try:
+        now = currents(rng, None)
+        backend.set_currents(now)
+        clock.wait(0.05)
+        backend.sample()
+        for _ in range(int(seconds / LOOP_PERIOD)):
+            start = clock()
+            sample = backend.sample()
+            ok = np.isfinite(sample.resistance)
+            errors.append(np.abs(sample.resistance[ok] / ohms[ok] - 1.0))
+            missing.append(~ok)
+            now = currents(rng, now)
+            backend.set_currents(now)
+            period = LOOP_PERIOD + rng.uniform(-JITTER, JITTER)
+            clock.wait(max(period - (clock() - start), 0.0))
+    finally:
+        backend.close()
+    nan = np.array(missing)
+    longest = 0
+    for column in nan.T:
+        run = 0
+        for value in column:
+            run = run + 1 if value else 0
+            longest = max(longest, run)
+    return SimpleNamespace(errors=np.concatenate(errors), nan_share=float(nan.mean()),
+                           longest=longest)
+
+
+def controller_like(monitor: str):
+    """Currents as the closed loop commands them (Goergen tip circle, measured): in about
+    a third of the loops a wire's current changes, by 0.1 % to 100 % (log-uniform)."""
+    low, high = CURRENT_RANGE[monitor]
+
+    def currents(rng: np.random.Generator, previous: np.ndarray | None) -> np.ndarray:
+        if previous is None:
+            return rng.uniform(low, high, OHMS.size)
+        change = np.exp(rng.uniform(np.log(1e-3), 0.0, OHMS.size)) * rng.choice([-1, 1],
+                                                                                OHMS.size)
+        moved = np.clip(previous * (1.0 + change), low, high)
+        return np.where(rng.random(OHMS.size) < 0.35, moved, previous)
+    return currents
+
+
+def drifting(monitor: str):
+    """Currents that move by 0.1 % to 1 % at every loop (a slow closed-loop drift)."""
+    low, high = CURRENT_RANGE[monitor]
+
+    def currents(rng: np.random.Generator, previous: np.ndarray | None) -> np.ndarray:
+        if previous is None:
+            return np.full(OHMS.size, 0.5 * (low + high))
+        change = rng.uniform(1e-3, 1e-2, OHMS.size) * rng.choice([-1, 1], OHMS.size)
+        return np.clip(previous * (1.0 + change), low, high)
+    return currents
+
+
+@pytest.mark.parametrize('monitor', ['ina226', 'ina219'])
+def test_closed_loop_current_changes_keep_most_readings(monitor):
+    """20 s of controller-like current changes: each step is restarted around instead of
+    discarded, so few readings are NaN, none for long, and every one is within 0.5 %
+    (discarding every straddled conversion cost about one reading per step: ~30 %, runs of
+    8-9 samples)."""
+    backend, clock = emulated_backend(monitor, OHMS, seed=29)
+    run = loop_run(backend, clock, controller_like(monitor), 20.0, seed=29)
+    assert run.nan_share < 0.1, run.nan_share
+    assert run.longest <= 6, run.longest             # 30 ms, well inside stale_timeout
+    worst = float(run.errors.max())
+    assert worst < GLITCH_LIMIT, f'worst {worst:.3%}'
+
+
+@pytest.mark.parametrize('monitor, setting', [('ina226', {'conversion_time': 332e-6}),
+                                              ('ina219', {'averaging': 2})],
+                         ids=['ina226-2.66ms', 'ina219-2.13ms'])
+def test_currents_moving_every_loop_keep_every_reading_with_a_short_cycle(monitor, setting):
+    """A current that moves by 0.1-1 % at every 5 ms loop: with a conversion cycle that fits
+    between two DAC writes (here 2.66 / 2.13 ms) every reading is kept and within 0.5 %."""
+    robot = load_robot('goergen_3wire')
+    backend = I2cBackend(robot, bus='emulated', monitor=monitor, seed=31, **setting)
+    rig = I2cRig(robot, physics=FixedWires(OHMS), monitor=monitor, seed=31,
+                 shunt_resistance=backend.shunt_resistance,
+                 transconductance=backend.transconductance, sync_resolution=0.0)
+    safe = DacChannel(code=0, vref=1, pd=1, gain=backend.dac_gain - 1)
+    for dac in rig.dacs.values():
+        dac.eeprom = [safe] * 4
+        dac.power_cycle()
+    clock = BusClock(rig.bus)
+    rig.start(clock=clock, period=None)
+    backend.rig = rig
+    backend.open()
+    run = loop_run(backend, clock, drifting(monitor), 10.0, seed=31)
+    assert run.nan_share == 0.0, run.nan_share
+    assert float(run.errors.max()) < GLITCH_LIMIT

@@ -13,9 +13,10 @@ emulated hardware is then :attr:`I2cBackend.rig` (faults can be injected there).
 Sample consistency: the monitors load every result register at once at the end of a
 conversion, and sample shunt and bus voltage at different times within it. A sample therefore
 reads the current on both sides of the bus voltage and retries when a conversion completed in
-between, and after a DAC step it discards the resistance until the conversion-ready flag has
-shown two completed conversions (the first may straddle the step) or three cycles have passed;
-see ``I2C.md``.
+between. At a DAC step the monitor is halted (power-down mode) before the DAC write and its
+conversion restarted after it, so no conversion straddles the step and the readings stay usable;
+only after a step that comes before the last restarted conversion has completed is the
+resistance discarded until the conversion-ready flag shows the new one; see ``I2C.md``.
 
 Byte order: the INA registers are sent MSB first, while SMBus word transfers put the first byte
 in the low half of the word; every word read and write here swaps bytes, as any smbus2 code for
@@ -36,13 +37,18 @@ from ..errors import BackendError, CommandRejected, DriverConfigError
 from .base import Health, HealthLevel, Sample
 
 MONITORS = ('ina219', 'ina226')
-#: Relative resistance error [-] a conversion that straddles a DAC step may carry; a larger
-#: step's straddling conversion is discarded (resistance NaN until a clean one is read).
+#: Relative resistance error [-] a conversion that straddles a DAC step may carry; at a larger
+#: step the conversion is restarted after it, or, where that cannot be done, the straddling
+#: conversion is discarded (resistance NaN until a clean one is read).
 STEP_TOLERANCE = 1e-3
 CONVERSION_READY = {'ina219': 0x0002, 'ina226': 0x0008}   # CNVR (bus reg.), CVRF (mask/enable)
 #: After a DAC step, readings are clean once this many typical conversion cycles have passed
 #: (two, each allowed 50 % longer than typical), whatever the ready flag has shown.
 SETTLE_CYCLES = 3.0
+#: A conversion restarted after a DAC step has completed once this many typical cycles have
+#: passed (one cycle, 50 % longer than typical), whatever the ready flag has shown.
+RESTART_CYCLES = 1.5
+MODE_BITS = 0x0007                  # config bits 2..0; 000 = power-down (conversions halted)
 NACK_ERRNOS = (errno.EREMOTEIO, errno.ENXIO)
 
 # INA register map (both chips unless noted).
@@ -269,6 +275,8 @@ class I2cBackend:
         self._dac_codes = np.zeros(n, dtype=int)       # what each DAC channel was last sent
         self._settling = [0] * n       # conversion-ready flags still to see after a DAC step
         self._step_time = np.zeros(n)  # s, hardware time of the last step's flag clear
+        self._restarting = [False] * n  # a conversion restarted at a step, not seen completed
+        self._restart_time = np.zeros(n)  # s, hardware time of that restart
         self._commanded = np.zeros(n)
         self._isolated: list[str] = [''] * n           # reason, '' when live
         self._implausible = [''] * n
@@ -325,30 +333,92 @@ class I2cBackend:
                 code & 0xFF]
 
     def _write_dac(self, address: int, pd: int = 0) -> None:
+        """Send every channel of the DAC at ``address`` its code; a channel stepping by more
+        than STEP_TOLERANCE has its monitor halted around the write where it can be
+        (:meth:`_halt_for_step`), else its straddling conversion is discarded (:meth:`_dac_sent`).
+        """
         data: list[int] = []
         sent: dict[int, int] = {}
         for k in self._dac_channels(address):
             code = 0 if self._isolated[k] or self._shorted[k] else int(self._codes[k])
             data += self._dac_bytes(self.wiring[k][2], code, pd)
             sent[k] = 0 if pd else code
-        self._bus.write_i2c_block_data(address, data[0], data[1:])
+        halted = [] if pd else [k for k, code in sent.items() if self._halt_for_step(k, code)]
+        try:
+            self._bus.write_i2c_block_data(address, data[0], data[1:])
+        finally:
+            for k in halted:
+                self._restart_conversion(k)
         for k, code in sent.items():
-            self._dac_sent(k, code)
+            self._dac_sent(k, code, restarted=k in halted)
 
-    def _dac_sent(self, k: int, code: int) -> None:
-        """Channel k's DAC now holds ``code``: after a step its next conversion may straddle it.
-
-        A step matters when a conversion averaging over it could be off by more than
-        STEP_TOLERANCE: shunt and bus weigh an instant by at most ``straddle_share`` apart,
-        so the error is at most share x |step| / the smaller current. Then the monitor's
-        conversion-ready flag is cleared, after the write, and the resistance is discarded
-        until the flag has been seen set twice: the first conversion to complete after the
-        clear may still have started before the step, the second cannot. Two cycles after the
-        clear (SETTLE_CYCLES, with margin) the readings are clean whatever the flag showed.
-        """
+    def _is_step(self, k: int, code: int) -> bool:
+        """Whether a conversion straddling channel k's change to ``code`` could be off by more
+        than STEP_TOLERANCE: shunt and bus weigh an instant by at most ``straddle_share``
+        apart, so the error is at most share x |step| / the smaller current."""
         old = int(self._dac_codes[k])
+        return abs(code - old) * self.setup.straddle_share > STEP_TOLERANCE * min(code, old)
+
+    def _halt_for_step(self, k: int, code: int) -> bool:
+        """Before a DAC write: halt channel k's monitor (power-down mode) if ``code`` is a step;
+        True when halted.
+
+        Halted, the monitor keeps the result registers of its last completed conversion,
+        which ended before the step, and the conversion restarted after the write
+        (:meth:`_restart_conversion`) begins after it, so no conversion straddles the step.
+        The registers are clean then unless the channel was already discarding readings after
+        an earlier step, or the conversion restarted at its last step has not completed (its
+        ready flag is read now): then they may hold a straddling conversion, or one from
+        before that restart, and readings are discarded until the restarted conversion is
+        seen.
+        """
+        if not self._is_step(k, code) or self._isolated[k]:
+            return False
+        address = self.wiring[k][0]
+        try:
+            clean = not self._settling[k]
+            if clean and self._restarting[k] and not self._restart_done(k):
+                flags = (self._read_reg(address, REG_MASK_ENABLE) if self.monitor == 'ina226'
+                         else self._read_reg(address, REG_BUS))
+                clean = bool(flags & CONVERSION_READY[self.monitor])
+            self._write_reg(address, REG_CONFIG, self.setup.config & ~MODE_BITS)
+        except OSError as exc:
+            self._guard(exc, f'monitor 0x{address:02x}')
+            return False
+        self._settling[k] = 0 if clean else 1
+        return True
+
+    def _restart_done(self, k: int) -> bool:
+        """Whether channel k's restarted conversion has completed by the clock (RESTART_CYCLES
+        after the restart)."""
+        return (self._hardware_time() - self._restart_time[k]
+                >= RESTART_CYCLES * self.setup.cycle)
+
+    def _restart_conversion(self, k: int) -> None:
+        """After the DAC write: restart channel k's conversions (the configuration write starts
+        a new cycle and clears the ready flag, so the next flag seen is the restarted
+        conversion's)."""
+        address = self.wiring[k][0]
+        self._restarting[k] = True
+        self._restart_time[k] = self._step_time[k] = self._hardware_time()
+        try:
+            self._write_reg(address, REG_CONFIG, self.setup.config)
+        except OSError as exc:
+            self._guard(exc, f'monitor 0x{address:02x}')
+
+    def _dac_sent(self, k: int, code: int, restarted: bool = False) -> None:
+        """Channel k's DAC now holds ``code``: after a step (:meth:`_is_step`) that was not
+        ``restarted`` around, its next conversion may straddle it.
+
+        Then the monitor's conversion-ready flag is cleared, after the write, and the
+        resistance is discarded until the flag has been seen set twice: the first conversion
+        to complete after the clear may still have started before the step, the second
+        cannot. Two cycles after the clear (SETTLE_CYCLES, with margin) the readings are clean
+        whatever the flag showed.
+        """
+        step = self._is_step(k, code)
         self._dac_codes[k] = code
-        if abs(code - old) * self.setup.straddle_share <= STEP_TOLERANCE * min(code, old):
+        if not step or restarted:
             return
         self._settling[k] = 2
         address = self.wiring[k][0]
@@ -494,6 +564,7 @@ class I2cBackend:
         self._codes[:] = 0
         self._dac_codes[:] = 0
         self._settling = [0] * self.channel_count
+        self._restarting = [False] * self.channel_count
         self._commanded[:] = 0.0
         self._isolated = [''] * self.channel_count
         self._link_error = ''
@@ -562,21 +633,28 @@ class I2cBackend:
         conversion with that current (a conversion completing between two reads changes
         the current unless it is the same); otherwise bus and current are read once more
         and must be followed by the same current again. While the channel settles after a
-        DAC step the conversion-ready flag is read too (INA226: mask/enable, before the
-        values; INA219: CNVR in the bus register, cleared by the power read after it).
+        DAC step, or its conversion restarted at a step has not been seen completed, the
+        conversion-ready flag is read too (INA226: mask/enable, before the values; INA219:
+        CNVR in the bus register, cleared by a power read after it when set).
         """
         address = self.wiring[k][0]
         ready = False
-        if self._settling[k] and self.monitor == 'ina226':
+        if self._restarting[k] and self._restart_done(k):
+            self._restarting[k] = False
+        watch = self._settling[k] or self._restarting[k]
+        if watch and self.monitor == 'ina226':
             ready = bool(self._read_reg(address, REG_MASK_ENABLE) & CONVERSION_READY['ina226'])
         if (self._settling[k] and self._hardware_time() - self._step_time[k]
                 >= SETTLE_CYCLES * self.setup.cycle):
             self._settling[k] = 0
         first = self._read_reg(address, REG_CURRENT)
         bus = self._read_reg(address, REG_BUS)
-        if self._settling[k] and self.monitor == 'ina219':
+        if watch and self.monitor == 'ina219':
             ready = bool(bus & CONVERSION_READY['ina219'])
-            self._read_reg(address, REG_POWER)                        # clears CNVR
+            if ready:
+                # clears CNVR; only once seen, so a conversion completing after the bus read
+                # stays flagged for the next one
+                self._read_reg(address, REG_POWER)
         current = self._read_reg(address, REG_CURRENT)
         consistent = current == first
         if not consistent:
@@ -585,6 +663,7 @@ class I2cBackend:
             consistent = again == current
         if ready:
             self._settling[k] = max(self._settling[k] - 1, 0)
+            self._restarting[k] = False
         return bus, current, consistent and not self._settling[k]
 
     def sample(self) -> Sample:
