@@ -15,8 +15,9 @@ Figures written into DIR:
 - ``resistance.png`` -- measured resistance per wire;
 - ``tip_path.png`` -- the self-sensed and the true tip path in 3-D.
 
-Table (also returned as :class:`Summary`): tracking RMS (setpoint vs true), self-sensing RMS
-(self-sensed vs true), both as the bending-vector error ℓ·|κ_a e^{iφ_a} − κ_b e^{iφ_b}| [deg]
+Table (also returned as :class:`Summary`): tracking RMS (setpoint vs true, from the first to the
+last setpoint: after it the scenario is over, the graph stops and the robot relaxes), self-sensing
+RMS (self-sensed vs true), both as the bending-vector error ℓ·|κ_a e^{iφ_a} − κ_b e^{iφ_b}| [deg]
 (which is wrap-free in φ and equal to |Δ(κℓ)| for planar sections); max |wire strain| (self-
 sensed); duration; messages recorded.
 """
@@ -214,7 +215,8 @@ def summarise(run: RunData) -> Summary:
             cols.append(sp.names.index(f'{sid}/phi') if f'{sid}/phi' in sp.names else cols[0])
             held = hold_interpolate(sp.t, sp.values[:, cols], true.t)
             phi_sp = held[:, 1] if f'{sid}/phi' in sp.names else np.zeros(true.t.size)
-            within = true.t <= sp.t[-1] + 1.0
+            # while the setpoints stream: after the last one the run ends and the robot relaxes
+            within = true.t <= sp.t[-1]
             err_t = bending_error(held[:, 0], phi_sp, k_t, p_t, length)[within]
             track_all.append(err_t)
         per_section.append(math.degrees(_rms(err_t)) if err_t.size else math.nan)

@@ -356,6 +356,8 @@ class ControlLoop:
         r_cal = r * self._rest.scale          # as the calibrated wire would read
         eps = (sensing.update(r_cal, i_meas, dt) if sensing is not None
                else np.full(self._n, np.nan))
+        if sensing is not None:
+            sig.heat = sensing.heat
         eps = self._rest.passive_strains(eps, r, i_meas, self._spatial_wires)
         # a pair's bending from the measured sample; both its wires' strains follow from it
         self._pair_theta = self._pair_bending.sensed_bending(

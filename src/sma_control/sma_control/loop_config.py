@@ -103,6 +103,13 @@ class LoopConfig:
     passive_deadband : float
         Strain [1] a passive wire of a three-wire section must be stretched beyond its target
         before it pulls back.
+    onset_boost : float
+        A pulling wire of a three-wire section whose heat state (:attr:`SelfSensing.heat`,
+        needs a ``thermal`` map) is below this fraction of the steady heat of its
+        transformation onset (``onset_current``² R) while its PID asks for more than the onset
+        current gets the pulse current instead: a wire at the floor must heat to A_s before
+        it contracts, which at the onset current takes ~1.8 time constants and at the pulse
+        current ~0.6. 0 = off.
     lead_limit : float
         Largest strain [1] the lead may add to a three-wire section's wire target (a setpoint
         step is no trajectory).
@@ -163,6 +170,7 @@ class LoopConfig:
     side_hysteresis: float = 0.0
     passive_deadband: float = 0.002
     lead_limit: float = 0.001
+    onset_boost: float = 0.0
     thermal_pair: ThermalPairConfig | None = None
     rescale_threshold: float = 0.0
     switch_angle: float = float('nan')
@@ -185,7 +193,10 @@ class LoopConfig:
             'measurement_filter', 'deadband', 'strain_margin', 'min_strain', 'onset_current',
             'side_hysteresis', 'passive_deadband', 'sensing_current', 'branch_filter',
             'thermal_coefficient', 'thermal_time', 'setpoint_lead', 'lead_filter',
-            'lead_max_rate', 'lead_limit', 'rescale_threshold'))
+            'lead_max_rate', 'lead_limit', 'rescale_threshold', 'onset_boost'))
+        if not self.onset_boost < 1.0:
+            raise ControlConfigError(f'control.onset_boost must be in [0, 1), got '
+                                     f'{self.onset_boost!r}')
         if not (0.0 < self.transformation_strain < 0.2):
             raise ControlConfigError(f'transformation_strain must be in (0, 0.2), got '
                                      f'{self.transformation_strain!r}')
@@ -224,7 +235,8 @@ class LoopConfig:
                  'resistance_range', 'rate', 'strain_limit', 'contraction_current',
                  'branch_band', 'passive_geometry', 'passive_current', 'branch_filter',
                  'thermal_coefficient', 'thermal_time', 'setpoint_lead', 'lead_filter',
-                 'lead_max_rate', 'lead_limit', 'thermal_pair', 'rescale_threshold'}
+                 'lead_max_rate', 'lead_limit', 'thermal_pair', 'rescale_threshold',
+                 'onset_boost'}
         unknown = set(raw) - known
         if unknown:
             raise ControlConfigError(f'robot {description.id!r}: unknown control keys '
@@ -250,7 +262,7 @@ class LoopConfig:
                     'side_hysteresis', 'passive_deadband', 'switch_angle', 'sensing_current',
                     'contraction_current', 'branch_band', 'passive_current', 'branch_filter',
                     'thermal_coefficient', 'thermal_time', 'setpoint_lead', 'lead_filter',
-                    'lead_max_rate', 'lead_limit', 'rescale_threshold'):
+                    'lead_max_rate', 'lead_limit', 'rescale_threshold', 'onset_boost'):
             if key in raw:
                 kwargs[key] = float(raw[key])
         if 'passive_geometry' in raw:

@@ -109,7 +109,6 @@ class PairSection(SectionControl):
         super().__init__(sec.id, list(pair), list(drives),
                          SetpointLead(lead, config.lead_filter, config.lead_max_rate),
                          config, slopes)
-        self.reset()
 
     def _thermal_law(self, cfg: Any, limits: list[float]) -> ThermalPairLaw | None:
         """The thermal pair law (``control.thermal_pair``), or None: no such block, or a wire

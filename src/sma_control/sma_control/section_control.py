@@ -48,12 +48,14 @@ class Signals:
     i2: NDArray              # low-passed measured current squared [A²]
     unmeasured: NDArray      # s each wire has had no valid reading
     last_currents: NDArray   # the previous command [A]
+    heat: NDArray            # heat state [W] (steady power of the present temperature; NaN: none)
     now: float | None = None   # time of the present sample [s]
 
     @classmethod
     def empty(cls, n: int) -> 'Signals':
         nan = np.full(n, np.nan)
-        return cls(nan.copy(), nan.copy(), nan.copy(), np.zeros(n), np.zeros(n), np.zeros(n))
+        return cls(nan.copy(), nan.copy(), nan.copy(), np.zeros(n), np.zeros(n), np.zeros(n),
+                   nan.copy())
 
 
 @dataclass
@@ -146,6 +148,7 @@ class SectionControl:
         self.lead = lead
         self.config = config
         self.slopes = slopes
+        self.reset()
 
     def reset(self) -> None:
         """Forget controller state (the drives are reset by the loop, which owns them all)."""

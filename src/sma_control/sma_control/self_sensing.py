@@ -164,6 +164,14 @@ class SelfSensing:
                        'heating': np.ones(n, dtype=bool), 'heat': np.zeros(n)}
 
     @property
+    def heat(self) -> NDArray[np.float64]:
+        """Heat state [W] of every wire with a ``thermal`` map (its Joule power I²R low-passed
+        with its time constant: the steady power of its present temperature); NaN for the
+        others."""
+        thermal = np.array([isinstance(self.maps.get(w), ThermalMap) for w in self.wire_ids])
+        return np.where(thermal, self._state['heat'], np.nan)
+
+    @property
     def heating(self) -> NDArray[np.bool_]:
         """Branch of every wire (True = heating)."""
         return self._state['heating'].copy()

@@ -556,6 +556,45 @@ def _hold_step(ros_graph: Any, d: Any, section: str, beta_deg: float) -> None:
 
 
 @pytest.mark.graph
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('latency', [0.0, 0.03], ids=['direct', 'latency_30ms'])
+def test_goergen_tip_circle_through_the_graph(ros_graph, latency):
+    """goergen_3wire, the shipped control block and calibration: the tip circle of
+    ``benchmarks/bench_loop_graph.py --circle`` (central angle α = κℓ 15°, the bending direction
+    turning at 0.05 Hz from φ = 0, setpoints at 20 Hz) with the driver's command arriving
+    ``latency`` late. Judged on the simulator's truth over one revolution after 5 s of run-in:
+    the bending-vector error ℓ·|κ e^{iφ} − κ* e^{iφ*}| has an RMS below 1°.
+
+    Measured through the graph: 0.77 / 0.78° (0 / 30 ms). Before the wires that start to
+    pull started from the onset current (the PID integrating across the floor-to-onset dead
+    zone on a small strain error held the bending direction ~1 s at every hand-over):
+    0.63-1.22° over 13 runs at 0 ms, 0.68-2.92° over 6 at 30 ms."""
+    d = load_robot('goergen_3wire')
+    drv, ctl = start_graph(ros_graph, 'goergen_3wire', driver={'command_latency': latency})
+    probe = Probe(ros_graph)
+    probe.wait_ready()
+    sec = d.sections[0]
+    alpha, frequency, run_in = math.radians(15.0), 0.05, 5.0
+    n0 = len(probe.truth)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < run_in + 1.0 / frequency:
+        phi = math.remainder(2.0 * math.pi * frequency * (time.monotonic() - t0), 2.0 * math.pi)
+        probe.send_sections({f'{sec.id}/kappa': alpha / sec.length, f'{sec.id}/phi': phi})
+        ros_graph.spin_for(0.05)
+    rows = [(t - t0, row) for t, row in probe.truth[n0:] if t - t0 >= run_in]
+    assert len(rows) > 600, len(rows)                   # 20 s of the truth (~44 Hz)
+    t = np.array([r[0] for r in rows])
+    theta = np.array([row[f'{sec.id}/kappa'] * sec.length for _, row in rows])
+    phi_true = np.array([row[f'{sec.id}/phi'] for _, row in rows])
+    phi_set = 2.0 * math.pi * frequency * t
+    err = np.hypot(alpha * np.cos(phi_set) - theta * np.cos(phi_true),
+                   alpha * np.sin(phi_set) - theta * np.sin(phi_true))
+    rms = math.degrees(float(np.sqrt(np.mean(err ** 2))))
+    assert rms < 1.0, (rms, math.degrees(float(err.max())))
+    assert ctl.alive() and drv.alive()
+
+
+@pytest.mark.graph
 @pytest.mark.timeout(60)
 def test_atbr_preset_gives_the_feed_forward_shape(ros_graph):
     """Table I trial a through the preset parameter: one zone at a time (relay limit), each

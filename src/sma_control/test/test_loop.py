@@ -499,9 +499,10 @@ def goergen_circle(delay: bool, seed: int = 7, hold: float = 3.0, start: float =
 def test_goergen_tip_circle(delay):
     """The tip circle of issue #5 (RMS < 1 deg, no wire beyond ε_T = 4 %) with the shipped
     calibration and control block, the command applied at once and one sample late.
-    Measured (seed 7, direct / delayed): RMS 0.94 / 0.79 deg over the whole circle after 2 s
-    of turning (1.12 / 1.04 deg counting those 2 s), max true strain 3.25 / 3.26 %, direction
-    cos 0.998; seeds 8-13: RMS 0.71-0.87 deg, strain <= 3.28 %. Before the 'thermal'
+    Measured (seed 7, direct / delayed): RMS 0.72 / 0.76 deg over the whole circle after 2 s
+    of turning (0.76 / 0.81 deg counting those 2 s), max true strain 3.22 / 3.24 %, direction
+    cos 0.999; before the wires starting to pull started from the onset current: 0.94 / 0.79
+    deg (1.12 / 1.04), seeds 8-13 0.71-0.87 deg, strain <= 3.28 %. Before the 'thermal'
     self-sensing map (a table in R and I) and this control block: 4.3 deg over 8 s from
     t = 2 s, 4.07 % (the table read a cooling wire 0.2-0.3 % long; the 50 mA floor's noise and
     a passive wire's slack fired 0.5 A activation pulses into passive wires)."""
@@ -511,6 +512,49 @@ def test_goergen_tip_circle(delay):
     assert rms < 1.0
     assert strain_max < 0.035                                 # eps_T 0.04 (Goergen §3.4)
     assert cos_dir > 0.99                                     # direction followed
+
+
+def goergen_demo_circle(delay: bool, seed: int) -> float:
+    """``make demo``'s circle (sma_bringup's ``circle`` scenario): from straight, the central
+    angle ramped to 15° at φ = 0 over 2 s, then one turn at 0.05 Hz, a setpoint every 60 ms; the
+    RMS [deg] of the true bending-vector error over the whole run (ramp and hand-overs
+    included), the command one sample late with ``delay``."""
+    robot = load_robot('goergen_3wire')
+    loop = ControlLoop(robot)
+    sim = RobotSim(robot, seed=seed)
+    length = robot.sections[0].length
+    alpha = math.radians(15.0)
+    pending = np.zeros(3)
+    errs = []
+    for k in range(int(round(22.0 / DT))):
+        t = k * DT
+        bend = alpha * min(t / 2.0, 1.0)
+        phi = 2 * math.pi * 0.05 * max(t - 2.0, 0.0)
+        if k % 3 == 0:
+            loop.set_section_setpoint('s1', bend / length, phi)
+        m = sim.measure()
+        out = loop.update(m.resistance, m.current, DT, sim.time)
+        command, pending = (pending, out.currents.copy()) if delay else (out.currents, None)
+        sim.step(command, DT)
+        a = sim.truth().arcs[0]
+        theta = a.kappa * length
+        errs.append(math.hypot(theta * math.cos(a.phi) - bend * math.cos(phi),
+                               theta * math.sin(a.phi) - bend * math.sin(phi)))
+    return math.degrees(float(np.sqrt(np.mean(np.square(errs)))))
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('delay', [False, True], ids=['direct', 'one_sample_delay'])
+def test_goergen_wires_start_pulling_from_the_onset_current(delay):
+    """A wire that starts to pull (the ramp from straight, every hand-over of the circle) starts
+    from the onset current and, below its transformation, heats at the pulse current
+    (``onset_boost``): the demo's circle from straight is tracked within 1.25° RMS. Measured
+    (seeds 7 and 8): 0.88 / 0.88° direct, 1.08 / 1.12° one sample late; before, the PID
+    integrated from the floor across the dead zone on a small strain error (the bending
+    direction held ~1 s at each hand-over): 1.54 / 1.54° and 1.41 / 1.60°."""
+    rms = [goergen_demo_circle(delay, seed) for seed in (7, 8)]
+    print(f'Goergen demo circle (delay {delay}): RMS {rms[0]:.2f} / {rms[1]:.2f} deg')
+    assert max(rms) < 1.25, rms
 
 
 @pytest.mark.timeout(60)

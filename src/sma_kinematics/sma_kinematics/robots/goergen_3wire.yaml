@@ -70,6 +70,10 @@ control:                       # sma_control (controller): per-wire PID on self-
   min_strain: 0.0025           # 1, eps_min of the heated wire (Goergen §3.4: 0.25 %)
   passive_deadband: 0.0        # 1, a passive wire pulls back as soon as it is stretched beyond its target (takes
                                # up its slack: tip circle RMS 1.7 deg against 2.2 deg with 0.001)
+  onset_boost: 0.9             # a pulling wire whose heat state (I^2 R low-passed, the 'thermal' map's) is below 90 %
+                               # of the onset's 0.36^2 R heats at the pulse current: a wire at the floor needs ~0.5 s
+                               # instead of ~1.4 s to reach A_s (make demo's circle from straight: RMS 0.87 against
+                               # 1.16 deg without, in-process at 200 Hz, 5 ms command delay, seeds 7-8)
   setpoint_lead: 0.05          # s, wire targets extrapolated along the setpoint rate (tip circle: RMS 0.74 against
                                # 0.87 deg without, mean of 4 seeds x direct/delayed; 0.1 s: 0.81, 0.2 s: worse)
   passive_geometry: true       # wires at <= passive_current: strain from R ~ L^2 against the rest resistance (the
