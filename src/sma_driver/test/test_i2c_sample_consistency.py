@@ -13,6 +13,7 @@ the monitors' conversion cycle.
 from __future__ import annotations
 
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -44,10 +45,12 @@ class FixedWires:
         return SimpleNamespace(resistance=self.resistance.copy())
 
 
-def emulated_backend(monitor: str, ohms: np.ndarray, seed: int) -> tuple[I2cBackend, BusClock]:
-    """An opened backend on a rig of fixed resistors that follows a simulated bus clock."""
+def emulated_backend(monitor: str, ohms: np.ndarray, seed: int, **settings: Any
+                     ) -> tuple[I2cBackend, BusClock]:
+    """An opened backend (``settings``: its monitor options) on a rig of fixed resistors that
+    follows a simulated bus clock."""
     robot = load_robot('goergen_3wire')
-    backend = I2cBackend(robot, bus='emulated', monitor=monitor, seed=seed)
+    backend = I2cBackend(robot, bus='emulated', monitor=monitor, seed=seed, **settings)
     rig = I2cRig(robot, physics=FixedWires(ohms), monitor=monitor, seed=seed,
                  shunt_resistance=backend.shunt_resistance,
                  transconductance=backend.transconductance, sync_resolution=0.0)
@@ -233,19 +236,7 @@ def test_closed_loop_current_changes_keep_most_readings(monitor):
 def test_currents_moving_every_loop_keep_every_reading_with_a_short_cycle(monitor, setting):
     """A current that moves by 0.1-1 % at every 5 ms loop: with a conversion cycle that fits
     between two DAC writes (here 2.66 / 2.13 ms) every reading is kept and within 0.5 %."""
-    robot = load_robot('goergen_3wire')
-    backend = I2cBackend(robot, bus='emulated', monitor=monitor, seed=31, **setting)
-    rig = I2cRig(robot, physics=FixedWires(OHMS), monitor=monitor, seed=31,
-                 shunt_resistance=backend.shunt_resistance,
-                 transconductance=backend.transconductance, sync_resolution=0.0)
-    safe = DacChannel(code=0, vref=1, pd=1, gain=backend.dac_gain - 1)
-    for dac in rig.dacs.values():
-        dac.eeprom = [safe] * 4
-        dac.power_cycle()
-    clock = BusClock(rig.bus)
-    rig.start(clock=clock, period=None)
-    backend.rig = rig
-    backend.open()
+    backend, clock = emulated_backend(monitor, OHMS, seed=31, **setting)
     run = loop_run(backend, clock, drifting(monitor), 10.0, seed=31)
     assert run.nan_share == 0.0, run.nan_share
     assert float(run.errors.max()) < GLITCH_LIMIT
