@@ -16,7 +16,8 @@ BRINGUP_PROCESS_TOOLS = {'sim', 'record', 'play', 'recover', 'demo', 'graph', 'r
 
 def _is_node_module(package: str, parts: tuple[str, ...]) -> bool:
     name = parts[-1]
-    if name.endswith('_node') or 'nodes' in parts[:-1] or name == 'nodes':
+    # a node's module (``*_node``) and its process entry (``*_main``: init, signals, spin)
+    if name.endswith(('_node', '_main')) or 'nodes' in parts[:-1] or name == 'nodes':
         return True
     if package == 'sma_bringup':
         return any(p in BRINGUP_PROCESS_TOOLS for p in parts)
