@@ -155,6 +155,9 @@ class SelfSensing:
         if unknown:
             raise CalibrationError(f'calibration names unknown wires {sorted(unknown)!r}; '
                                    f'robot wires: {list(self.wire_ids)!r}')
+        # the wires whose map keeps a heat state (fixed with the maps: not per sample)
+        self._thermal = np.array([isinstance(self.maps.get(w), ThermalMap)
+                                  for w in self.wire_ids], dtype=bool)
         self.reset()
 
     def reset(self) -> None:
@@ -168,8 +171,7 @@ class SelfSensing:
         """Heat state [W] of every wire with a ``thermal`` map (its Joule power I²R low-passed
         with its time constant: the steady power of its present temperature); NaN for the
         others."""
-        thermal = np.array([isinstance(self.maps.get(w), ThermalMap) for w in self.wire_ids])
-        return np.where(thermal, self._state['heat'], np.nan)
+        return np.where(self._thermal, self._state['heat'], np.nan)
 
     @property
     def heating(self) -> NDArray[np.bool_]:
