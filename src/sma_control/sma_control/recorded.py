@@ -4,7 +4,7 @@ The path a hardware user has: record ``wire_states`` while the wires are driven 
 range, together with an external measurement of the shape, and fit the self-sensing maps to
 it (``python -m sma_control.calibration --bag DIR``). :func:`record_from_bag` reads the bag
 with rosbags (sqlite3 or MCAP storage, any writer: ``ros2 bag record``, rosbag2_py, rosbags,
-this workspace's recorder) and returns the :class:`~sma_control.calibration.Record` the fits
+this workspace's recorder) and returns the :class:`~sma_control.map_fitting.Record` the fits
 take, on a uniform time grid:
 
 * ``wire_states`` (sensor_msgs/JointState): resistance ``position`` [Ω] and current ``effort``
@@ -102,7 +102,7 @@ def _truth_arcs(description: Any, conn: Any, msgs: list[Any]
 
 def record_from_bag(description: Any, bag: Path | str, *, states_topic: str = 'wire_states',
                     truth_topic: str = 'sim/sections', dt: float = 0.02) -> Any:
-    """A calibration :class:`~sma_control.calibration.Record` from a rosbag2 bag.
+    """A calibration :class:`~sma_control.map_fitting.Record` from a rosbag2 bag.
 
     Raises
     ------
@@ -115,7 +115,7 @@ def record_from_bag(description: Any, bag: Path | str, *, states_topic: str = 'w
     from sma_kinematics.arc import Arc
     from sma_kinematics.mappings import wire_strains
 
-    from .calibration import Record
+    from .map_fitting import Record
 
     if not (0.0 < dt <= 0.1):
         raise CalibrationError(f'dt must be in (0, 0.1] s, got {dt!r}')

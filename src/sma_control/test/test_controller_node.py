@@ -96,7 +96,8 @@ def test_state_layout_codes_every_wire_mode():
 def calibrations(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     """The ``calibration`` parameter per closed-loop robot: the shipped file if there is one,
     else maps fitted here on a 30 s simulator calibration run (table kind)."""
-    from sma_control.calibration import calibration_currents, fit_maps, run_sequence
+    from sma_control.calibration import calibration_currents, run_sequence
+    from sma_control.map_fitting import fit_maps
     from sma_control.self_sensing import SelfSensing
 
     out = {}

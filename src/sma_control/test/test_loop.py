@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sma_control.calibration import (calibration_currents, fit_bending_maps, fit_maps,
-                                     run_sequence)
+from sma_control.calibration import calibration_currents, run_sequence
 from sma_control.errors import SetpointError
 from sma_control.feedforward import preset_times
 from sma_control.loop import ControlLoop, LoopConfig, calibration_path
+from sma_control.map_fitting import fit_bending_maps, fit_maps
 from sma_control.pair_law import wire_time_constant
 from sma_control.preheat import PreheatConfig, cooling_limited_frequency, floor_temperature_rise
 from sma_control.self_sensing import (FISH_REST_RESISTANCE, SelfSensing, heat_state,

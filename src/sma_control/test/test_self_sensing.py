@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sma_control.calibration import Record, fit_maps
+from sma_control.map_fitting import Record, fit_maps
 from sma_control.errors import CalibrationError
 from sma_control.self_sensing import FISH_SLOPE, LinearBendingMap, PairBending, SelfSensing
 from sma_control.wire_maps import KINDS, MAP_KINDS, BranchesMap, WireMap, make_map
