@@ -163,12 +163,18 @@ def kinematics_status(p: ControllerParts, subscribers: int, now: float) -> Diagn
     return st
 
 
-def diagnostic_array(node: DiagnosticStatus, wires: list[DiagnosticStatus],
-                     kinematics: DiagnosticStatus, stamp: Any) -> DiagnosticArray:
-    """The array of one publication, stamped ``stamp`` (builtin_interfaces/Time)."""
+def diagnostic_array(p: ControllerParts, node: DiagnosticStatus, out: LoopOutput | None,
+                     currents: np.ndarray, subscribers: int, now: float, stamp: Any
+                     ) -> DiagnosticArray:
+    """The array of one publication, stamped ``stamp`` (builtin_interfaces/Time): ``node``
+    (:func:`node_status`), every wire (:func:`wire_status`) and the kinematics (last,
+    :func:`kinematics_status`); ``out``, ``currents``, ``subscribers`` and ``now`` as there."""
+    level = wire_level(p)
     arr = DiagnosticArray()
     arr.header.stamp = stamp
-    arr.status = [node] + wires + [kinematics]
+    arr.status = ([node] + [wire_status(p, j, level, out, currents)
+                            for j in range(len(p.description.wire_ids))]
+                  + [kinematics_status(p, subscribers, now)])
     return arr
 
 

@@ -46,7 +46,7 @@ def serve_autotune(node: ControllerNode) -> tuple[Node, MultiThreadedExecutor]:
     helper = Node(f'_{node.get_name()}_autotune', namespace=node.get_namespace(),
                   context=node.context)
     helper.create_service(Trigger, f'{node.get_fully_qualified_name()}/autotune',
-                          node._guarded('~/autotune', node._on_autotune, node._service_failed),
+                          node.errors.guard('~/autotune', node._on_autotune, node._service_failed),
                           callback_group=ReentrantCallbackGroup())
     executor = MultiThreadedExecutor(num_threads=AUTOTUNE_THREADS, context=node.context)
     executor.add_node(helper)
@@ -96,7 +96,7 @@ def _run(stop: StopSignals) -> int:
             except ExternalShutdownException:
                 raise
             except Exception as exc:     # noqa: BLE001 -- backstop: keep spinning, safe
-                node._internal_error('executor', exc)
+                node.errors.note('executor', exc)
                 node._step_failed(None)
     except ExternalShutdownException:
         pass

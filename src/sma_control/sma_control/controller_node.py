@@ -10,7 +10,8 @@ moment it arrives and the PID integrates the true sample period.
 
 Publishes ``current_command`` (std_msgs/Float64MultiArray, A per wire in description order),
 ``wire_strain`` (JointState, ``position`` = self-sensed strain [1], the sample's stamp),
-``~/state`` (JointState for plotting, layout in :data:`STATE_FIELDS`) and ``/diagnostics``.
+``~/state`` (JointState for plotting, layout in :mod:`~sma_control.state_topic`) and
+``/diagnostics``.
 Subscribes ``setpoint/sections`` (``<section>/kappa`` [1/m], ``<section>/phi`` [rad]),
 ``setpoint/wires`` (target resistance [Ω] per wire id) and ``sections`` (the kinematics node's
 answer to ``wire_strain``). Services ``~/autotune`` and ``~/clear`` (std_srvs/Trigger: drop
@@ -25,7 +26,6 @@ implausible samples, failed wires and the output guard in :mod:`~sma_control.sup
 ``~/autotune`` in :mod:`~sma_control.autotune`, ``/diagnostics`` in
 :mod:`~sma_control.controller_diagnostics`.
 """
-
 
 from __future__ import annotations
 
@@ -51,11 +51,10 @@ from std_srvs.srv import Trigger
 from .autotune import AUTOTUNE_HELD, AUTOTUNE_THREADS, AutotuneRun, Autotuner
 from .controller_diagnostics import (DROP_WARN_TIME, KINEMATICS_TIMEOUT, NODE_NAME, OK,
                                      OUTPUT_ERROR_TIME, REJECT_WARN_TIME, ControllerParts,
-                                     diagnostic_array, kinematics_status, node_status,
-                                     wire_level, wire_status)
+                                     diagnostic_array, node_status)
 from .controller_parameters import (CONTROL_RATE_RANGE, PRESET_PARAMETER, SETTING_NAMES,
                                     SETTING_PARAMETERS, STALE_TIMEOUT_CEILING,
-                                    STARTUP_PARAMETERS, ControllerSettings,
+                                    STARTUP_PARAMETERS, ControllerSettings, apply_settings,
                                     build_settings, check_change, check_executor,
                                     check_sim_time, declarations, load_runtime_sensing,
                                     load_sensing)
@@ -65,9 +64,10 @@ from .feedforward import preset_times
 from .loop import ControlLoop, LoopConfig
 from .measurement import check_sample, describe_faults, nominal_resistance
 from .setpoints import SECTIONS, WIRES, SetpointStore
+from .state_topic import MODE_CODES, STATE_FIELDS, state_names, state_values
 from .supervision import (CallbackErrors, InputWatch, KinematicsWatch, LogThrottle,
                           OutputGuard, WireSupervisor)
-from .types import LoopOutput, WireMode
+from .types import LoopOutput
 
 __all__ = ['AUTOTUNE_HELD', 'AUTOTUNE_THREADS', 'CONTROL_RATE_RANGE', 'DROP_WARN_TIME',
            'KINEMATICS_TIMEOUT', 'MODE_CODES', 'NODE_NAME', 'OUTPUT_ERROR_TIME',
@@ -78,14 +78,6 @@ DIAGNOSTICS_PERIOD = 1.0        # s between periodic /diagnostics
 LOG_THROTTLE = 1.0              # s between repeated log lines of one kind
 EVENT_DIAG_PERIOD = 0.2         # s between event-triggered /diagnostics (rejects, clamps)
 SETPOINT_DEPTH = 5              # KEEP_LAST depth of the setpoint subscriptions
-
-#: Fields of ``~/state``: one JointState entry ``<wire>/<field>`` per wire and field, value in
-#: ``position``. setpoint, measurement, error [Ω] (error = measurement - setpoint); p, i, d
-#: [A] PID terms; command [A]; strain [1] self-sensed; mode: index into :data:`MODE_CODES`.
-STATE_FIELDS = ('setpoint', 'measurement', 'error', 'p', 'i', 'd', 'command', 'strain', 'mode')
-#: ``mode`` codes of ``~/state``, in this order: 0 idle, 1 floor, 2 pulse, 3 ramp, 4 active,
-#: 5 limited, 6 feed_forward, 7 hold, 8 autotune (open-loop identification step).
-MODE_CODES = tuple(m.value for m in WireMode) + ('autotune',)
 
 
 def _float_array(values: np.ndarray) -> array.array:
@@ -137,7 +129,7 @@ class ControllerNode(Node):
         self.wires = WireSupervisor([w.section for w in d.wires], self._on_wire_failed,
                                     self._on_wire_recovered)
         self.output_guard = OutputGuard(self.wire_ids)
-        self.errors = CallbackErrors()
+        self.errors = CallbackErrors(self._throttled, self._now)
         self.kinematics = KinematicsWatch()
         self.setpoints = SetpointStore(self.loop, d, self._reject, self._on_clamp,
                                        self._event_diagnostics)
@@ -162,7 +154,7 @@ class ControllerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
         setpoints = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SETPOINT_DEPTH,
                                reliability=ReliabilityPolicy.RELIABLE)
-        guard = self._guarded
+        guard = self.errors.guard
         self.create_subscription(JointState, 'wire_states',
                                  guard('wire_states', self._on_wire_states, self._step_failed),
                                  qos_profile_sensor_data)
@@ -189,7 +181,7 @@ class ControllerNode(Node):
         self._strain_msg = JointState()
         self._strain_msg.name = self.wire_ids
         self._state_msg = JointState()
-        self._state_msg.name = [f'{w}/{f}' for w in self.wire_ids for f in STATE_FIELDS]
+        self._state_msg.name = state_names(self.wire_ids)
         self.get_logger().info(
             f'robot {d.id!r} ({d.mode}), {self.n} channels, control_rate '
             f'{self.settings.control_rate:g} Hz, calibration '
@@ -232,15 +224,10 @@ class ControllerNode(Node):
         self.autotuner.retarget(self.settings)
 
     def _apply_settings(self, s: ControllerSettings, reload_calibration: bool) -> None:
-        loop = self.loop
-        loop.set_gains(s.kp, s.ti, s.td)
-        loop.set_current_limit(s.max_current)
-        loop.set_preheat(s.preheat)
-        if loop.config.stale_timeout != s.stale_timeout:
-            loop.config = replace(loop.config, stale_timeout=s.stale_timeout)
+        apply_settings(self.loop, s)
         if reload_calibration:
             sensing = self._pending_sensing
-            loop.set_sensing(sensing)
+            self.loop.set_sensing(sensing)
             self.get_logger().info(f'calibration: '
                                    f'{sensing.source if sensing is not None else "none"!r}')
 
@@ -253,33 +240,10 @@ class ControllerNode(Node):
     def _start_watch(self) -> Any:
         """The steady-clock timer of the stale-input watch at the period the settings give."""
         period = max(min(self.settings.stale_timeout / 4.0, 0.1), 0.005)
-        return self.create_timer(period, self._guarded('input watch', self._watch_input),
+        return self.create_timer(period, self.errors.guard('input watch', self._watch_input),
                                  clock=self._steady)
 
     # logging and errors -------------------------------------------------------------------
-    def _guarded(self, what: str, callback: Any, on_error: Any = None) -> Any:
-        """``callback`` wrapped so that no exception escapes into the executor.
-
-        An exception is counted, logged (throttled, one line) and reported on
-        ``/diagnostics``; ``on_error`` (called with the callback's arguments) then gives the
-        return value and the safe reaction.
-        """
-        def call(*args: Any) -> Any:
-            try:
-                return callback(*args)
-            except Exception as exc:      # noqa: BLE001 -- a callback must not end the spin
-                self._internal_error(what, exc)
-                return on_error(*args) if on_error is not None else None
-        return call
-
-    def _internal_error(self, what: str, exc: BaseException) -> None:
-        text = self.errors.note(what, exc, self._now())
-        try:
-            self._throttled(f'internal {what}', 'error',
-                            f'{what} callback failed ({self.errors.count} so far): {text}')
-        except Exception:                 # noqa: BLE001 -- logging itself must not end it
-            pass
-
     def _step_failed(self, msg: JointState) -> None:
         """Safe reaction to a failed control step: zero current on every wire."""
         self._last_currents = np.zeros(self.n)
@@ -411,15 +375,10 @@ class ControllerNode(Node):
         return currents
 
     def _publish_state(self, stamp: Any, out: LoopOutput, currents: np.ndarray) -> None:
-        st = out.state
-        modes = np.array([MODE_CODES.index(m.value) for m in st.modes], dtype=float)
         run = self.autotuner.run
-        if run is not None:
-            modes[run.j] = MODE_CODES.index('autotune')
-        table = np.stack([st.setpoint, st.measurement, st.error, st.p, st.i, st.d, currents,
-                          out.strains, modes], axis=1)
         self._state_msg.header.stamp = stamp
-        self._state_msg.position = _float_array(table.reshape(-1))
+        self._state_msg.position = _float_array(
+            state_values(out, currents, run.j if run is not None else None))
         self.pub_state.publish(self._state_msg)
 
     def _on_sections(self, raw: bytes) -> None:
@@ -433,15 +392,9 @@ class ControllerNode(Node):
         gap = self.inputs.expire(self._now(), self.settings.stale_timeout)
         if gap is None:
             return
-        inp = self.inputs
         self._command_msg.data = _float_array(np.zeros(self.n))
         self.pub_command.publish(self._command_msg)
-        dropped = (f' ({inp.dropped} implausible samples dropped so far, last: '
-                   f'{inp.last_dropped})' if inp.dropped_since_arrival else '')
-        self.get_logger().error(
-            f'wire_states stale: no valid sample for {gap:.3f} s > stale_timeout '
-            f'{self.settings.stale_timeout:g} s{dropped}; commanded zero once, then silent '
-            f'until fresh samples arrive')
+        self.get_logger().error(self.inputs.stale_message(gap, self.settings.stale_timeout))
         self.autotuner.finish(self.settings, error='wire_states went stale during the step')
         self._publish_diagnostics()
 
@@ -463,24 +416,16 @@ class ControllerNode(Node):
         return node_status(self._parts, self.settings, self._last_output, self._steps,
                            self._now())
 
-    def _wire_status(self, j: int, level: int) -> Any:
-        return wire_status(self._parts, j, level, self._last_output, self._last_currents)
-
-    def _kinematics_status(self) -> Any:
-        st = kinematics_status(self._parts, self.pub_strain.get_subscription_count(),
-                               self._now())
-        lost = st.level != OK
-        if lost and not self.kinematics.lost:
-            self._throttled('kinematics', 'warning', st.message)
-        self.kinematics.lost = lost
-        return st
-
     def _publish_diagnostics(self) -> None:
-        node = self._node_status()
-        level = wire_level(self._parts)
-        self.pub_diag.publish(diagnostic_array(
-            node, [self._wire_status(j, level) for j in range(self.n)],
-            self._kinematics_status(), self.get_clock().now().to_msg()))
+        arr = diagnostic_array(self._parts, self._node_status(), self._last_output,
+                               self._last_currents, self.pub_strain.get_subscription_count(),
+                               self._now(), self.get_clock().now().to_msg())
+        kinematics = arr.status[-1]
+        lost = kinematics.level != OK
+        if lost and not self.kinematics.lost:
+            self._throttled('kinematics', 'warning', kinematics.message)
+        self.kinematics.lost = lost
+        self.pub_diag.publish(arr)
 
     def _event_diagnostics(self) -> None:
         """Publish /diagnostics after an event (reject, clamp), at most every

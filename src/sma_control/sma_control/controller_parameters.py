@@ -11,7 +11,7 @@ parameters together follow the range checks in :func:`build_settings` and
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
@@ -308,6 +308,16 @@ def check_change(changes: Mapping[str, Any], values: Mapping[str, Any], descript
             f'{start.stale_timeout!r} s: a longer timeout would weaken the stale-input and '
             f'lost-wire detection (at runtime it may only be lowered)')
     return settings
+
+
+def apply_settings(loop: Any, s: ControllerSettings) -> None:
+    """Hand the run-time settings ``s`` to ``loop`` (a :class:`sma_control.loop.ControlLoop`):
+    gains, current limit, pre-heating, stale timeout (the calibration is the node's)."""
+    loop.set_gains(s.kp, s.ti, s.td)
+    loop.set_current_limit(s.max_current)
+    loop.set_preheat(s.preheat)
+    if loop.config.stale_timeout != s.stale_timeout:
+        loop.config = replace(loop.config, stale_timeout=s.stale_timeout)
 
 
 def load_sensing(name: str, description: Any) -> SelfSensing | None:

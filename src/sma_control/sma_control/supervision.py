@@ -109,6 +109,14 @@ class InputWatch:
         self.stale_events += 1
         return gap
 
+    def stale_message(self, gap: float, timeout: float) -> str:
+        """The log line of an input gone stale after ``gap`` [s] > ``timeout`` [s]."""
+        dropped = (f' ({self.dropped} implausible samples dropped so far, last: '
+                   f'{self.last_dropped})' if self.dropped_since_arrival else '')
+        return (f'wire_states stale: no valid sample for {gap:.3f} s > stale_timeout '
+                f'{timeout:g} s{dropped}; commanded zero once, then silent until fresh '
+                f'samples arrive')
+
     @property
     def fresh(self) -> bool:
         """Whether valid samples arrive (one has, and the input is not stale)."""
@@ -264,20 +272,43 @@ class KinematicsWatch:
 
 
 class CallbackErrors:
-    """Exceptions caught in the node's callbacks (steady-clock time [s] of the last)."""
+    """Exceptions caught in the node's callbacks (steady-clock time [s] of the last).
 
-    def __init__(self) -> None:
+    ``log(key, level, text)`` logs throttled (:class:`LogThrottle`); ``now()`` is steady
+    time [s].
+    """
+
+    def __init__(self, log: Callable[[str, str, str], None], now: Callable[[], float]) -> None:
+        self._log = log
+        self._now = now
         self.count = 0
         self.last = ''                          # '<callback>: <exception>'
         self.last_time = -math.inf
 
-    def note(self, what: str, exc: BaseException, now: float) -> str:
-        """Count ``exc`` raised in callback ``what``; the exception on one line."""
+    def note(self, what: str, exc: BaseException) -> None:
+        """Count ``exc`` raised in callback ``what`` and log it (throttled, one line)."""
         self.count += 1
         text = ' '.join(f'{type(exc).__name__}: {exc}'.split())
         self.last = f'{what}: {text}'
-        self.last_time = now
-        return text
+        self.last_time = self._now()
+        try:
+            self._log(f'internal {what}', 'error',
+                      f'{what} callback failed ({self.count} so far): {text}')
+        except Exception:                 # noqa: BLE001 -- logging itself must not end it
+            pass
+
+    def guard(self, what: str, callback: Callable[..., Any],
+              on_error: Callable[..., Any] | None = None) -> Callable[..., Any]:
+        """``callback`` wrapped so that no exception escapes into the executor: one is
+        counted and logged (:meth:`note`), and ``on_error`` (called with the callback's
+        arguments) then gives the return value and the safe reaction."""
+        def call(*args: Any) -> Any:
+            try:
+                return callback(*args)
+            except Exception as exc:      # noqa: BLE001 -- a callback must not end the spin
+                self.note(what, exc)
+                return on_error(*args) if on_error is not None else None
+        return call
 
 
 class LogThrottle:

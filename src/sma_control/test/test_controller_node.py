@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from sma_control.controller_diagnostics import wire_status
 from sma_control.controller_node import (MODE_CODES, STATE_FIELDS, build_settings,
                                          load_sensing)
 from sma_control.errors import ControlConfigError
@@ -718,13 +719,13 @@ def test_mixed_severity_logs_and_callback_errors_never_raise(node_factory):
     assert node.setpoints.rejected == 2 and node.inputs.bad_samples == 2
     st = node._node_status()
     assert level(st) == 2 and 'wire_states unusable' in st.message
-    boom = node._guarded('test callback', lambda: 1.0 / 0.0)
+    boom = node.errors.guard('test callback', lambda: 1.0 / 0.0)
     assert boom() is None
     assert node.errors.count == 1
     assert values(node._node_status())['last_internal_error'].startswith(
         'test callback: ZeroDivisionError')
     # the control step's guard commands zero on every wire
-    step = node._guarded('wire_states', lambda msg: 1.0 / 0.0, node._step_failed)
+    step = node.errors.guard('wire_states', lambda msg: 1.0 / 0.0, node._step_failed)
     node._last_currents = np.full(3, 0.3)
     step(None)
     assert np.all(node._last_currents == 0.0)
@@ -761,7 +762,8 @@ def test_broken_wire_fails_zeroed_section_dropped_then_recovers(node_factory):
     st = node._node_status()
     assert level(st) == 2 and "wire 'w1' failed" in st.message, st.message
     assert values(st)['failed_wires'] == 'w1'
-    w1, w2 = node._wire_status(0, 0), node._wire_status(1, 0)
+    w1, w2 = (wire_status(node._parts, j, 0, node._last_output, node._last_currents)
+              for j in (0, 1))
     assert level(w1) == 2 and 'not measurable' in w1.message
     assert level(w2) == 0
     n = node.setpoints.rejected
@@ -792,7 +794,8 @@ def test_broken_wire_clear_resets_the_failure(node_factory):
     assert 0 in node.wires.failed
     res = node._on_clear(Trigger.Request(), Trigger.Response())
     assert res.success and "failed wires ['w1'] reset" in res.message
-    assert not node.wires.failed and level(node._wire_status(0, 0)) == 0
+    w1 = wire_status(node._parts, 0, 0, node._last_output, node._last_currents)
+    assert not node.wires.failed and level(w1) == 0
 
 
 @pytest.mark.parametrize('driver_rate, jitter, expected', [

@@ -179,11 +179,16 @@ def test_property_node_never_publishes_a_nonfinite_current(node_factory):
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
     @given(samples=_SAMPLES)
     def check(samples):
-        step = node._guarded('wire_states', node._on_wire_states, node._step_failed)
+        step = node.errors.guard('wire_states', node._on_wire_states, node._step_failed)
         start = len(node.sent)
         for r, i, dt in samples:
             t[0] += dt
             step(_sample(max(t[0], 0.0), r, i))
+            m = sim.measure()
+            t[0] += DT
+            step(_sample(t[0], m.resistance, m.current))
+            sim.step(node._last_currents, DT)
+        for _ in range(2):          # valid samples a period apart: one of them is due
             m = sim.measure()
             t[0] += DT
             step(_sample(t[0], m.resistance, m.current))
