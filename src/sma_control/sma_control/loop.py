@@ -424,8 +424,9 @@ class ControlLoop:
                 arcs = list(arcs_from_strains(self.description, filled))
             except ValueError:
                 pass
+        finite = np.isfinite(eps)
         for i, idx in enumerate(self._wires_of):
-            if not np.all(np.isfinite(eps[idx])):
+            if not finite[idx].all():
                 arcs[i] = None
         # sections with bending maps: from the sample; the others from the strains
         thetas = (dict(self._pair_theta) if len(self._pair_theta) == len(self._pair_bending.pairs)
@@ -437,9 +438,9 @@ class ControlLoop:
 
     def _relay_limit(self, out: NDArray, flags: list[str]) -> NDArray:
         k = self.description.max_channels_on
-        on = np.flatnonzero(out > 0.0)
-        if on.size <= k:
+        if k >= out.size or np.count_nonzero(out > 0.0) <= k:
             return out
+        on = np.flatnonzero(out > 0.0)
         keep = on[np.argsort(out[on])[::-1][:k]]
         limited = np.zeros_like(out)
         limited[keep] = out[keep]

@@ -41,7 +41,6 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .errors import ControlConfigError, require_non_negative
 
@@ -285,7 +284,7 @@ class ThermalPairLaw:
 
     def reset(self) -> None:
         """Forget the thermal state, the branch and the trim."""
-        self.state: NDArray[np.float64] = np.full(2, math.nan)   # P̂ per wire [W]
+        self.state: list[float] = [math.nan, math.nan]          # P̂ per wire [W]
         self._r = [math.nan, math.nan]                          # last finite R [Ω]
         self._gains = [1.0, 1.0]    # model gain g of the heating and the cooling branch
         self._last_err = math.nan
@@ -311,7 +310,7 @@ class ThermalPairLaw:
     def observe(self, currents: tuple[float, float], dt: float) -> None:
         """Advance the observer by the currents [A] the wires were given over the last dt [s]
         (heating power from the last measured resistance)."""
-        if not dt > 0.0 or np.isnan(self.state).any():
+        if not dt > 0.0 or math.isnan(self.state[0]) or math.isnan(self.state[1]):
             return
         a = -math.expm1(-dt / self.config.time_constant)
         for k in (0, 1):

@@ -85,8 +85,10 @@ class RestResistance:
     def learn(self, r: NDArray, i_meas: NDArray, flags: list[str]) -> None:
         """Take one accepted sample: resistances [Ω] (NaN: unmeasured) and currents [A];
         a wire found rescaled appends its warning to ``flags``."""
-        self._learn_rest(r, i_meas)
-        self._learn_scale(r, i_meas, flags)
+        if self._rest_count.min() < REST_SAMPLES:
+            self._learn_rest(r, i_meas)
+        if self._cold_count.min() < REST_SAMPLES:
+            self._learn_scale(r, i_meas, flags)
 
     def _learn_rest(self, r: NDArray, i_meas: NDArray) -> None:
         """Running mean of each wire's first REST_SAMPLES finite readings taken cold.

@@ -72,9 +72,8 @@ class Record:
 
     @classmethod
     def empty(cls, n: int) -> 'Record':
-        def nan() -> NDArray:
-            return np.full(n, np.nan)
-        return cls(np.zeros(n), [WireMode.IDLE] * n, nan(), nan(), nan(), nan(), nan())
+        sp, meas, p, i, d = np.full((5, n), np.nan)
+        return cls(np.zeros(n), [WireMode.IDLE] * n, sp, meas, p, i, d)
 
     def terms(self, j: int, res: Any) -> None:
         """Wire j's P, I and D terms from a PID result (or a record of the same fields)."""

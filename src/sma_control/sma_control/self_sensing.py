@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import lfilter
 
 from .errors import CalibrationError
-from .wire_maps import LinearMap, ThermalMap, WireMap
+from .wire_maps import LinearMap, ThermalMap, WireMap, interp_scalar
 
 __all__ = ['SelfSensing', 'fish_paper_map', 'PairBending', 'heat_state', 'paper_bending_maps',
            'FISH_SLOPE', 'FISH_REST_RESISTANCE']
@@ -158,6 +158,9 @@ class SelfSensing:
         # the wires whose map keeps a heat state (fixed with the maps: not per sample)
         self._thermal = np.array([isinstance(self.maps.get(w), ThermalMap)
                                   for w in self.wire_ids], dtype=bool)
+        #: (index, map, keeps a heat state) of every wire with a map, in wire order
+        self._mapped = tuple((j, self.maps[w], isinstance(self.maps[w], ThermalMap))
+                             for j, w in enumerate(self.wire_ids) if w in self.maps)
         self.reset()
 
     def reset(self) -> None:
@@ -194,20 +197,18 @@ class SelfSensing:
                                               st['heating']))
             st['r'] = np.where(np.isfinite(r), r, st['r'])
         out = np.full(r.shape, np.nan)
-        for j, wid in enumerate(self.wire_ids):
-            m = self.maps.get(wid)
-            if m is None:
-                continue
-            i_j = i[j] if math.isfinite(i[j]) else 0.0
-            if isinstance(m, ThermalMap) and dt > 0.0:
+        rs, cs, heating = r.tolist(), i.tolist(), st['heating'].tolist()
+        for j, m, thermal in self._mapped:
+            i_j = cs[j] if math.isfinite(cs[j]) else 0.0
+            if thermal and dt > 0.0:
                 # first-order heat balance (as heat_state): h follows the Joule power with
                 # the wire's time constant; the last finite R stands in while R is unmeasurable
-                r_j = r[j] if math.isfinite(r[j]) else st['r'][j]
+                r_j = rs[j] if math.isfinite(rs[j]) else st['r'][j]
                 power = i_j * i_j * r_j if math.isfinite(r_j) else 0.0
                 st['heat'][j] += -math.expm1(-dt / m.time_constant) * (power - st['heat'][j])
-            if math.isfinite(r[j]):
-                heat = float(st['heat'][j]) if isinstance(m, ThermalMap) else None
-                out[j] = m.value_of(float(r[j]), float(i_j), bool(st['heating'][j]), heat)
+            if math.isfinite(rs[j]):
+                heat = float(st['heat'][j]) if thermal else None
+                out[j] = m.value_of(rs[j], i_j, heating[j], heat)
         return out
 
     # persistence ---------------------------------------------------------------------------
@@ -268,6 +269,7 @@ class PairBending:
         #: per pair section: bending |κℓ| [rad] and the plus and minus wires' strain tables
         self.tables: dict[int, tuple[NDArray, NDArray, NDArray]] = {}
         self._convex: dict[int, tuple[NDArray, NDArray]] = {}
+        self._lists: dict[int, tuple[list[float], ...]] = {}
         wires = description.wires
         thetas = np.linspace(0.0, max_angle, 481)
         for i, sec in enumerate(description.sections):
@@ -290,16 +292,18 @@ class PairBending:
             arcs[:, i, 0] = thetas / sec.length
             c_minus = np.asarray(wire_strains(description, arcs))[:, minus[0]]
             self._convex[i] = (c_plus, c_minus)
+            # the same tables as plain lists, for the one-sample path
+            self._lists[i] = tuple(v.tolist() for v in (thetas, e_plus, e_minus, c_plus,
+                                                        c_minus))
 
     def section_strains(self, i: int, theta: float) -> tuple[float, float]:
         """Strains [1] of the (plus, minus) wire of pair section i bent to the central angle
         ``theta`` [rad] (signed, towards the plus wire when positive), from the geometry."""
-        thetas, e_plus, e_minus = self.tables[i]
-        c_plus, c_minus = self._convex[i]
+        thetas, e_plus, e_minus, c_plus, c_minus = self._lists[i]
         a = abs(theta)
         if theta >= 0.0:
-            return float(np.interp(a, thetas, e_plus)), float(np.interp(a, thetas, c_minus))
-        return float(np.interp(a, thetas, c_plus)), float(np.interp(a, thetas, e_minus))
+            return interp_scalar(a, thetas, e_plus), interp_scalar(a, thetas, c_minus)
+        return interp_scalar(a, thetas, c_plus), interp_scalar(a, thetas, e_minus)
 
     def sensed_bending(self, resistance: ArrayLike, current: ArrayLike,
                        bending_maps: Mapping[str, WireMap] | None) -> dict[int, float]:
@@ -340,12 +344,13 @@ class PairBending:
         eps = np.asarray(strains, dtype=float)
         ids = self.description.wire_ids
         out = {}
+        measured = bending_maps and resistance is not None and current is not None
+        if measured:
+            r = np.asarray(resistance, dtype=float).tolist()
+            c = np.abs(np.asarray(current, dtype=float)).tolist()
         for i, (plus, minus) in self.pairs.items():
-            if bending_maps and resistance is not None and current is not None \
-                    and ids[plus] in bending_maps and ids[minus] in bending_maps:
-                r = np.asarray(resistance, dtype=float)
-                c = np.abs(np.asarray(current, dtype=float))
-                read = [bending_maps[ids[k]].value_of(float(r[k]), float(c[k]))
+            if measured and ids[plus] in bending_maps and ids[minus] in bending_maps:
+                read = [bending_maps[ids[k]].value_of(r[k], c[k])
                         if math.isfinite(r[k]) else math.nan for k in (plus, minus)]
                 if c[plus] > 1.5 * c[minus]:
                     theta, sign = read[0], 1.0

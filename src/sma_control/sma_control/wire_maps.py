@@ -40,7 +40,7 @@ from .errors import CalibrationError
 
 __all__ = ['WireMap', 'LinearMap', 'BranchesMap', 'CurrentMap', 'RegimesMap', 'TableMap',
            'ThermalMap', 'MAP_KINDS', 'KINDS', 'make_map', 'features', 'hat_weights',
-           'table_features']
+           'interp_scalar', 'table_features']
 
 _INF_RANGE = (-math.inf, math.inf)
 
@@ -63,6 +63,20 @@ def _segment(knots: list[float], x: float) -> tuple[int, float]:
     x = min(max(x, knots[0]), knots[-1])
     j = min(max(bisect_right(knots, x) - 1, 0), len(knots) - 2)
     return j, (x - knots[j]) / (knots[j + 1] - knots[j])
+
+
+def interp_scalar(x: float, xs: list[float], ys: list[float]) -> float:
+    """``numpy.interp(x, xs, ys)`` for one float on plain lists (increasing ``xs``): the same
+    arithmetic, without the array round trip of a scalar call."""
+    if math.isnan(x):
+        return math.nan
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[-1]:
+        return ys[-1]
+    j = bisect_right(xs, x) - 1
+    slope = (ys[j + 1] - ys[j]) / (xs[j + 1] - xs[j])
+    return slope * (x - xs[j]) + ys[j]
 
 
 def table_features(r: NDArray[np.float64], i: NDArray[np.float64], r_knots: NDArray[np.float64],

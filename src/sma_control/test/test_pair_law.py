@@ -114,7 +114,7 @@ def test_command_is_bounded_by_floor_and_limit():
     lw.start((0.0, 0.0), (R, R))
     i, _, _ = lw.command(+1, 0.8, math.nan, 0.005)
     assert i == pytest.approx(0.6)                 # the boost of a cold wire: its limit
-    lw.state[:] = 5.0                              # a wire far hotter than its target
+    lw.state = [5.0, 5.0]                          # a wire far hotter than its target
     i, _, _ = lw.command(+1, 0.8, math.nan, 0.005)
     assert i == pytest.approx(0.05)                # the floor
     i, p_t, _ = lw.command(+1, 0.0, math.nan, 0.005)

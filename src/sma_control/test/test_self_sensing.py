@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from sma_control.map_fitting import Record, fit_maps
 from sma_control.errors import CalibrationError
+from sma_control.map_fitting import Record, fit_maps
 from sma_control.self_sensing import FISH_SLOPE, LinearBendingMap, PairBending, SelfSensing
-from sma_control.wire_maps import KINDS, MAP_KINDS, BranchesMap, WireMap, make_map
+from sma_control.wire_maps import (KINDS, MAP_KINDS, BranchesMap, WireMap, interp_scalar,
+                                   make_map)
 from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
 from sma_kinematics.robot_description import load_robot
@@ -153,3 +154,34 @@ def test_one_sample_reads_as_the_array_path(robot):
         assert np.allclose(one, array, rtol=0.0, atol=1e-12, equal_nan=True), m.wire
         assert math.isnan(float(m.value(math.nan, 0.2)))
     assert kinds <= {'table', 'linear', 'thermal'} and kinds, kinds
+
+
+def test_scalar_interpolation_equals_numpy_interp_bit_for_bit():
+    """The one-sample path's interpolation gives numpy.interp's values exactly: inside, on
+    the knots, clamped outside, NaN for NaN."""
+    rng = np.random.default_rng(3)
+    xs = np.sort(rng.uniform(0.0, 2.0, 40))
+    ys = rng.normal(size=40)
+    x = np.concatenate([rng.uniform(-0.5, 2.5, 2000), xs, [-np.inf, np.inf, np.nan]])
+    got = np.array([interp_scalar(float(v), xs.tolist(), ys.tolist()) for v in x])
+    want = np.array([np.interp(float(v), xs, ys) for v in x])
+    assert np.array_equal(got, want, equal_nan=True)
+
+
+def test_pair_section_strains_follow_the_geometry_tables():
+    """PairBending.section_strains reads the (plus, minus) strains of a bent pair section
+    from its geometry tables (numpy.interp on them, the concave wire on the bending side)."""
+    fish = load_robot('fish_3segment')
+    pairs = PairBending(fish)
+    i = next(iter(pairs.pairs))
+    thetas, e_plus, e_minus = pairs.tables[i]
+    for theta in (0.0, 0.13, 0.71, -0.4, 5.0):
+        plus, minus = pairs.section_strains(i, theta)
+        concave = e_plus if theta >= 0.0 else e_minus
+        assert (plus if theta >= 0.0 else minus) == np.interp(abs(theta), thetas, concave)
+    # a chord-guided pair: bending shortens both wires, the concave one (on the bending side)
+    # more; the two directions mirror each other
+    straight = pairs.section_strains(i, 0.0)
+    plus, minus = pairs.section_strains(i, 0.5)
+    assert straight[0] == straight[1] and plus < minus < straight[0]
+    assert pairs.section_strains(i, -0.5) == (minus, plus)
