@@ -113,7 +113,7 @@ def run_one(robot: str, rate: float, duration: float, domain_id: int, log_dir: P
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
         for st in msg.status:
-            if st.name == '/sma_kinematics':
+            if st.name == '/sma_kinematics: kinematics':
                 status.clear()
                 status.update({kv.key: kv.value for kv in st.values})
 

@@ -122,7 +122,7 @@ class Probe:
         return np.nanmax(np.array(rows), axis=0)
 
     def status(self, name: str, since: float | None = None) -> Any | None:
-        """The latest DiagnosticStatus called ``name`` (e.g. 'sma_driver: driver')."""
+        """The latest DiagnosticStatus called ``name`` (e.g. '/sma_driver: driver')."""
         for arr in reversed(self.diags):
             for st in arr.status:
                 if st.name == name:
@@ -134,10 +134,10 @@ class Probe:
         return [st for arr in self.diags for st in arr.status if st.name == name]
 
     def driver_status(self) -> Any | None:
-        return self.status('sma_driver: driver')
+        return self.status('/sma_driver: driver')
 
     def wire_status(self, wire: str) -> Any | None:
-        return self.status(f'sma_driver: {wire}')
+        return self.status(f'/sma_driver: {wire}')
 
     # sending ------------------------------------------------------------------------------
     def send(self, currents: Sequence[float]) -> None:
@@ -280,7 +280,7 @@ def start_driver(graph: Any, **params: Any) -> Any:
     return graph.start('sma_driver', 'driver', params=params)
 
 
-CONTROLLER_STATUS = 'sma_controller: controller'
+CONTROLLER_STATUS = '/sma_controller: controller'
 
 
 def controller_values(probe: Probe) -> dict[str, str]:

@@ -28,7 +28,7 @@ import pytest
 
 pytestmark = [pytest.mark.reliability, pytest.mark.graph]
 
-CTRL = 'sma_controller: controller'
+CTRL = '/sma_controller: controller'
 CONTROLLER = '/sma_controller'
 SETPOINT = (['s1/kappa', 's1/phi'], [3.0, 0.0])
 

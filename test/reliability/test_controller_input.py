@@ -24,7 +24,7 @@ import yaml
 
 pytestmark = [pytest.mark.reliability, pytest.mark.graph]
 
-CTRL = 'sma_controller: controller'
+CTRL = '/sma_controller: controller'
 LIMIT = 0.6          # A, goergen_3wire max_current
 ATOL = 0.01          # A
 ROBOTS = Path(__file__).resolve().parents[2] / 'src/sma_kinematics/sma_kinematics/robots'
@@ -225,7 +225,7 @@ def test_broken_wire_controller_degrades_without_driving_others_to_limit(ros_gra
         f'healthy w2, w3 driven up to {late[:, 1:].max(axis=0)} A after w1 broke; before: '
         f'{before[:, 1:].max(axis=0)} A')
     # and the controller says something is wrong with w1 (measurement lost)
-    ctl_w1 = probe.status('sma_controller: w1')
+    ctl_w1 = probe.status('/sma_controller: w1')
     assert ctl_w1 is not None and probe.level(ctl_w1) >= 1, (
         f'controller reports w1 as {ctl_w1.message if ctl_w1 else None!r} although its '
         f'resistance has been NaN for 4 s')

@@ -81,14 +81,14 @@ def test_i2c_nack_isolates_that_wire_and_the_rest_keep_working(ros_graph, probe,
     assert eff[0] == pytest.approx(ON, abs=ATOL) and eff[2] == pytest.approx(ON, abs=ATOL)
     assert math.isnan(eff[1]) or abs(eff[1]) < ATOL
     assert abs(rig.physics.truth().current[1]) < 1e-6, 'w2 still carries current'
-    st = _wait_level(probe, 'sma_driver: w2', 2, 'isolated')
+    st = _wait_level(probe, '/sma_driver: w2', 2, 'isolated')
     assert '0x41' in st.message
     assert probe.level(probe.driver_status()) == 2
     with i2c_driver.lock:
         rig.bus.set_nack(0x41, False)           # the chip answers again: w2 revives
     probe.hold([ON] * 3, 1.5)
     np.testing.assert_allclose(probe.effort(0.2), [ON] * 3, atol=ATOL)
-    _wait_level(probe, 'sma_driver: w2', 0)
+    _wait_level(probe, '/sma_driver: w2', 0)
 
 
 @pytest.mark.timeout(60)
@@ -96,7 +96,7 @@ def test_i2c_stuck_bus_zeroes_reports_and_reconnects(ros_graph, probe, i2c_drive
     rig = i2c_driver.node.backend.rig
     with i2c_driver.lock:
         rig.bus.set_stuck(errno.EBUSY)
-    st = _wait_level(probe, 'sma_driver: driver', 2, 'hardware fault')
+    st = _wait_level(probe, '/sma_driver: driver', 2, 'hardware fault')
     assert 'stuck' in st.message or 'EBUSY' in st.message or 'busy' in st.message.lower(), st
     probe.hold([ON] * 3, 0.5)
     n = len(probe.states)
@@ -125,7 +125,7 @@ def test_i2c_open_or_shorted_wire_is_isolated_at_zero(ros_graph, probe, i2c_driv
     with i2c_driver.lock:
         getattr(rig, fault)(wire)
     probe.hold([ON] * 3, 0.8)
-    _wait_level(probe, f'sma_driver: {wire}', 2, text)
+    _wait_level(probe, f'/sma_driver: {wire}', 2, text)
     others = [j for j in range(3) if j != k]
     np.testing.assert_allclose(probe.effort(0.2)[others], ON, atol=ATOL)
     # isolated: the wire's source is commanded to zero, not left at 0.3 A into a fault
@@ -148,7 +148,7 @@ def test_sim_broken_wire_detected_reported_and_cut(ros_graph, probe, inproc):
     eff = probe.effort(0.2)
     assert abs(eff[1]) < ATOL and eff[0] == pytest.approx(ON, abs=ATOL)
     assert np.isnan(probe.states[-1][2][1]), 'resistance of an open wire must be NaN'
-    st = _wait_level(probe, 'sma_driver: w2', 2, 'open circuit')
+    st = _wait_level(probe, '/sma_driver: w2', 2, 'open circuit')
     assert probe.level(probe.driver_status()) == 2
     assert 'w2' in probe.driver_status().message
     # cut: the driver no longer drives current into the open circuit
@@ -236,7 +236,7 @@ def test_serial_disconnect_reported_zeroed_and_control_resumes(ros_graph, probe,
     while link.exists() and time.monotonic() < deadline:
         probe.hold([ON, 0.0, 0.0], 0.1)
     assert not link.exists(), 'the board never disconnected'
-    st = _wait_level(probe, 'sma_driver: driver', 2, 'hardware fault', timeout=10.0)
+    st = _wait_level(probe, '/sma_driver: driver', 2, 'hardware fault', timeout=10.0)
     while not link.exists() and time.monotonic() < deadline:
         probe.hold([ON, 0.0, 0.0], 0.1)
     t_back = time.monotonic()
@@ -245,6 +245,6 @@ def test_serial_disconnect_reported_zeroed_and_control_resumes(ros_graph, probe,
     assert after, 'no wire_states after the board came back'
     np.testing.assert_allclose(np.median([m[3] for m in after], axis=0),
                                [ON, SENSING, SENSING], atol=ATOL)
-    _wait_level(probe, 'sma_driver: driver', 0, timeout=10.0)
+    _wait_level(probe, '/sma_driver: driver', 0, timeout=10.0)
     assert 'hardware back' in proc.output() and st is not None
     assert proc.alive() and 'Traceback' not in proc.output()

@@ -23,7 +23,7 @@ ATOL = 0.01             # A
 TIMEOUT = 0.3           # s, driver command_timeout in these tests
 SLACK = 0.5             # s, DDS delivery and scheduling on a loaded 2-core machine
 TARGET_R = 6.95         # Ω, w1 resistance setpoint (rest about 7.0 Ω): heats w1
-CTRL = 'sma_controller: controller'
+CTRL = '/sma_controller: controller'
 
 
 def start_loop(graph: Any, probe: Any) -> tuple[Any, Any]:

@@ -1,9 +1,11 @@
 """``/diagnostics`` of the controller node, built from the state of its parts (no rclpy).
 
-One :class:`~diagnostic_msgs.msg.DiagnosticArray` holds ``sma_controller: controller`` (the
-node: the worst condition first, counters as values), ``sma_controller: <wire>`` per wire
-(its mode and values) and ``sma_controller: kinematics`` (whether the kinematics node
-answers ``wire_strain``).
+One :class:`~diagnostic_msgs.msg.DiagnosticArray` holds ``/sma_controller: controller`` (the
+node: the worst condition first, counters as values), ``/sma_controller: <wire>`` per wire
+(its mode and values) and ``/sma_controller: kinematics`` (whether the kinematics node
+answers ``wire_strain``). Names follow diagnostic_updater's convention (the node's fully
+qualified name and the task: ``/robot1/sma_controller: w1`` in a namespace); ``hardware_id``
+names the robot (:func:`sma_kinematics.parameters.robot_hardware_id`).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from sma_kinematics.parameters import status_name
 
 from .autotune import Autotuner
 from .controller_parameters import ControllerSettings
@@ -43,6 +46,14 @@ class ControllerParts:
     errors: CallbackErrors
     kinematics: KinematicsWatch
     autotuner: Autotuner
+    name: str = f'/{NODE_NAME}'                 # the node's fully qualified name
+    hardware_id: str = ''                       # names the robot (empty: the robot id)
+
+    def status(self, level: int, task: str, message: str = '') -> DiagnosticStatus:
+        """An empty status of ``task`` at ``level``, named and with the hardware id."""
+        return DiagnosticStatus(level=level, name=status_name(self.name, task),
+                                message=message,
+                                hardware_id=self.hardware_id or self.description.id)
 
 
 def _condition(p: ControllerParts, settings: ControllerSettings, out: LoopOutput | None,
@@ -85,13 +96,12 @@ def _condition(p: ControllerParts, settings: ControllerSettings, out: LoopOutput
 
 def node_status(p: ControllerParts, settings: ControllerSettings, out: LoopOutput | None,
                 steps: int, now: float) -> DiagnosticStatus:
-    """``sma_controller: controller``: ``settings`` in force, ``out`` the last control step's
+    """``<node>: controller``: ``settings`` in force, ``out`` the last control step's
     output (None before the first), ``steps`` the control steps so far, ``now`` [steady s]."""
     level, message = _condition(p, settings, out, now)
     d, inp, sp, s = p.description, p.inputs, p.setpoints, settings
     sensing = p.loop.config.sensing
-    st = DiagnosticStatus(level=level, name=f'{NODE_NAME}: controller', message=message,
-                          hardware_id=d.id)
+    st = p.status(level, 'controller', message)
     values = {
         'robot': d.id, 'mode': d.mode,
         'stale': str(inp.stale).lower(), 'stale_events': inp.stale_events,
@@ -118,11 +128,10 @@ def node_status(p: ControllerParts, settings: ControllerSettings, out: LoopOutpu
 
 def wire_status(p: ControllerParts, j: int, level: int, out: LoopOutput | None,
                 currents: np.ndarray) -> DiagnosticStatus:
-    """``sma_controller: <wire j>`` at ``level`` (ERROR if the wire failed); ``out`` the last
+    """``<node>: <wire j>`` at ``level`` (ERROR if the wire failed); ``out`` the last
     control step's output, ``currents`` [A] the last command."""
     failed = p.wires.failed
-    st = DiagnosticStatus(level=level, name=f'{NODE_NAME}: {p.description.wire_ids[j]}',
-                          hardware_id=p.description.id)
+    st = p.status(level, p.description.wire_ids[j])
     if j in failed:
         st.level = ERROR
     if out is None:
@@ -138,11 +147,10 @@ def wire_status(p: ControllerParts, j: int, level: int, out: LoopOutput | None,
 
 
 def kinematics_status(p: ControllerParts, subscribers: int, now: float) -> DiagnosticStatus:
-    """``sma_controller: kinematics``: whether the consumer of ``wire_strain`` (the
+    """``<node>: kinematics``: whether the consumer of ``wire_strain`` (the
     kinematics node, ``subscribers`` of it) answers it on ``sections``; ``now`` [steady s]."""
     watch = p.kinematics
-    st = DiagnosticStatus(level=OK, name=f'{NODE_NAME}: kinematics',
-                          hardware_id=p.description.id)
+    st = p.status(OK, 'kinematics')
     seen = watch.sections_seen
     publishing = now - watch.last_strain_pub < KINEMATICS_TIMEOUT
     if seen is None:

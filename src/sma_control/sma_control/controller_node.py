@@ -44,6 +44,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
+from sma_kinematics.parameters import robot_hardware_id
 from sma_kinematics.robot_description import load_robot
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -108,6 +109,7 @@ class ControllerNode(Node):
         robot = self.declare_parameter(*startup['robot']).value
         self.executor_kind = check_executor(self.declare_parameter(*startup['executor']).value)
         self.thread_priority = self.declare_parameter(*startup['thread_priority']).value
+        hardware_id = self.declare_parameter(*startup['hardware_id']).value
         self.description = d = load_robot(robot)
         self.wire_ids = list(d.wire_ids)
         self.n = len(self.wire_ids)
@@ -138,9 +140,10 @@ class ControllerNode(Node):
                                    self._publish_diagnostics)
         self._step = ControlStep(self.loop, self.setpoints, self.wires, self.autotuner,
                                  self._throttled)
-        self._parts = ControllerParts(d, self.loop, self.inputs, self.setpoints, self.wires,
-                                      self.output_guard, self.errors, self.kinematics,
-                                      self.autotuner)
+        self._parts = ControllerParts(
+            d, self.loop, self.inputs, self.setpoints, self.wires, self.output_guard,
+            self.errors, self.kinematics, self.autotuner, self.get_fully_qualified_name(),
+            robot_hardware_id(hardware_id, self.get_namespace(), d.id))
         self._steps = 0
         self._last_output: LoopOutput | None = None
         self._last_state_pub = -math.inf

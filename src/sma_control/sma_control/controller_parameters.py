@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from sma_kinematics.parameters import descriptor
+from sma_kinematics.parameters import HARDWARE_ID_TEXT, descriptor
 from sma_kinematics.runtime import EXECUTORS, THREAD_PRIORITY_RANGE
 
 from .errors import ControlConfigError
@@ -83,6 +83,7 @@ STARTUP_PARAMETERS = (
     ParameterSpec('thread_priority', _I, 'SCHED_FIFO priority of every thread of the process, '
                   '1-99 (0: the normal scheduler); needs CAP_SYS_NICE or an rtprio limit', 0,
                   *THREAD_PRIORITY_RANGE, read_only=True),
+    ParameterSpec('hardware_id', _S, HARDWARE_ID_TEXT, '', read_only=True),
 )
 
 #: the parameters :class:`ControllerSettings` is built from, in declaration order

@@ -216,7 +216,7 @@ class Probe:
         res = self.call(self.get_params, GetParameters.Request(names=[name]))
         return parameter_value_to_python(res.values[0])
 
-    def status(self, name: str = 'sma_controller: controller') -> Any | None:
+    def status(self, name: str = '/sma_controller: controller') -> Any | None:
         for arr in reversed(self.diags):
             for st in arr.status:
                 if st.name == name:
@@ -824,11 +824,11 @@ def test_decimation_by_sample_period_tolerates_jitter(node_factory, driver_rate,
 def test_kinematics_loss_reported_warn_and_ok_again(ros_graph):
     """Kinematics killed (SIGKILL): its DDS subscription lingers for the discovery lease
     (about 20 s), so the controller judges its answers: no sections for 1 s while
-    wire_strain flows is WARN 'kinematics lost' in 'sma_controller: kinematics'; a new
+    wire_strain flows is WARN 'kinematics lost' in '/sma_controller: kinematics'; a new
     kinematics process makes it OK again."""
     start_graph(ros_graph, 'goergen_3wire', calibration='none')
     probe = Probe(ros_graph)
-    name = 'sma_controller: kinematics'
+    name = '/sma_controller: kinematics'
     kin = ros_graph.start('sma_kinematics', 'kinematics')
     ros_graph.spin_until(lambda: probe.status(name) is not None
                          and 'answers' in probe.status(name).message, timeout=40.0,

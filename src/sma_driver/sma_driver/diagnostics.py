@@ -2,8 +2,11 @@
 
 :func:`assess` turns the driver's state into levels and messages (plain Python, no ROS);
 :func:`build_array` turns an :class:`Assessment` into a ``diagnostic_msgs/DiagnosticArray``.
-Status names are ``sma_driver: <wire id>`` and ``sma_driver: driver``; ``hardware_id`` is the
-robot id. Levels are those of ``diagnostic_msgs/DiagnosticStatus`` (0 OK, 1 WARN, 2 ERROR).
+Status names follow diagnostic_updater's convention, the node's fully qualified name and the
+task: ``/sma_driver: driver`` and ``/sma_driver: <wire id>`` (``/robot1/sma_driver: w1`` in a
+namespace); ``hardware_id`` names the robot (the ``hardware_id`` parameter, by default
+``<namespace>/<robot id>``: :func:`sma_kinematics.parameters.robot_hardware_id`). Levels are
+those of ``diagnostic_msgs/DiagnosticStatus`` (0 OK, 1 WARN, 2 ERROR).
 
 Wire level: ERROR when tripped by the guard, when the backend reports the channel faulty, or
 when commanded current does not flow (open circuit: the node cuts it to 0 A until reset). When
@@ -23,6 +26,7 @@ from typing import Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from numpy.typing import NDArray
+from sma_kinematics.parameters import status_name
 
 from .backends.base import Health, HealthLevel
 from .safety import SafetyState
@@ -139,13 +143,15 @@ def _status(name: str, hardware_id: str, level: int, message: str,
 
 
 def build_array(assessment: Assessment, wire_ids: Sequence[str], hardware_id: str,
-                stamp: object, node_name: str = 'sma_driver') -> DiagnosticArray:
-    """The ``/diagnostics`` message: the driver's status first, then one per wire."""
+                stamp: object, node_name: str) -> DiagnosticArray:
+    """The ``/diagnostics`` message: the driver's status first, then one per wire;
+    ``node_name`` is the node's fully qualified name."""
     msg = DiagnosticArray()
     msg.header.stamp = stamp
-    msg.status = [_status(f'{node_name}: driver', hardware_id, assessment.driver_level,
-                          assessment.driver_message, assessment.driver_values)]
-    msg.status += [_status(f'{node_name}: {wid}', hardware_id, lvl, text, vals)
+    msg.status = [_status(status_name(node_name, 'driver'), hardware_id,
+                          assessment.driver_level, assessment.driver_message,
+                          assessment.driver_values)]
+    msg.status += [_status(status_name(node_name, wid), hardware_id, lvl, text, vals)
                    for wid, lvl, text, vals in zip(wire_ids, assessment.wire_levels,
                                                    assessment.wire_messages,
                                                    assessment.wire_values)]

@@ -44,6 +44,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
+from sma_kinematics.parameters import HARDWARE_ID_TEXT, robot_hardware_id
 from sma_kinematics.robot_description import load_robot
 from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, make_executor,
                                     set_thread_priority)
@@ -216,6 +217,9 @@ class DriverNode(LifecycleNode):
         cfg['executor'] = p('executor', 'events', _descriptor(
             f'executor, one of {EXECUTORS} (events: rclpy.experimental.EventsExecutor)', _S,
             read_only=True)).value
+        self.hardware_id = robot_hardware_id(
+            p('hardware_id', '', _descriptor(HARDWARE_ID_TEXT, _S, read_only=True)).value,
+            self.get_namespace(), d.id)
         cfg['thread_priority'] = p('thread_priority', 0, _descriptor(
             'SCHED_FIFO priority of every thread of the process, 1-99 (0: the normal '
             'scheduler); needs CAP_SYS_NICE or an rtprio limit', _I, read_only=True,
@@ -696,7 +700,8 @@ class DriverNode(LifecycleNode):
             reconnect_attempts=self._reconnect_attempts)
         self._last_levels = self._levels()
         self.pub_diag.publish(diagnostics.build_array(
-            a, self.wire_ids, self.description.id, self.get_clock().now().to_msg()))
+            a, self.wire_ids, self.hardware_id, self.get_clock().now().to_msg(),
+            self.get_fully_qualified_name()))
 
     def _state_label(self) -> str:
         if self.active:

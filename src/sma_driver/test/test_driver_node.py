@@ -83,14 +83,14 @@ class Probe:
     def driver_status(self) -> Any | None:
         for arr in reversed(self.diags):
             for st in arr.status:
-                if st.name == 'sma_driver: driver':
+                if st.name == '/sma_driver: driver':
                     return st
         return None
 
     def wire_status(self, wire: str) -> Any | None:
         for arr in reversed(self.diags):
             for st in arr.status:
-                if st.name == f'sma_driver: {wire}':
+                if st.name == f'/sma_driver: {wire}':
                     return st
         return None
 

@@ -61,6 +61,7 @@ from .mappings import StrainSolver
 from .markers import MarkerBuilder
 from .messages import (REJECT_REASONS, InputRejected, PathBuffer, PoseBuffer, SectionsBuffer,
                        WireStrainDecoder)
+from .parameters import HARDWARE_ID_TEXT, robot_hardware_id, status_name
 from .parameters import descriptor as _descriptor
 from .robot_description import DEFAULT_ROBOT, RobotDescription, load_robot
 from .runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
@@ -214,6 +215,10 @@ class KinematicsNode(Node):
                         ParameterType.PARAMETER_STRING, read_only=True)).value
         if executor not in EXECUTORS:
             raise ValueError(f'parameter executor must be one of {EXECUTORS}, got {executor!r}')
+        self.hardware_id = robot_hardware_id(self.declare_parameter(
+            'hardware_id', '', _descriptor(HARDWARE_ID_TEXT, ParameterType.PARAMETER_STRING,
+                                           read_only=True)).value,
+            self.get_namespace(), description.id)
         return description, KinematicsConfig(
             robot=robot, base_frame_id=base_frame, backbone_samples=int(samples),
             publish_markers=bool(markers), markers_period=float(markers_period),
@@ -378,8 +383,8 @@ class KinematicsNode(Node):
                   ('markers_published', self._markers_sent), ('last_drop', self._last_drop),
                   *self._timing_values()]
         return DiagnosticStatus(
-            level=level, name=self.get_fully_qualified_name(), message=message[:400],
-            hardware_id=self.description.id,
+            level=level, name=status_name(self.get_fully_qualified_name(), 'kinematics'),
+            message=message[:400], hardware_id=self.hardware_id,
             values=[KeyValue(key=k, value=str(v)) for k, v in values])
 
     def _timing_values(self) -> list[tuple[str, str]]:

@@ -197,7 +197,7 @@ def test_bad_messages_are_dropped_counted_and_node_keeps_answering(ros_graph) ->
                            params={'diagnostics_period': 0.1})
     probe = Probe(ros_graph)
     probe.wait_connected()
-    status_name = '/sma_kinematics'
+    status_name = '/sma_kinematics: kinematics'
     bad = {
         'unknown_names': (['w1', 'w2', 'w9'], strains),
         'non_finite': (names, [strains[0], math.nan, strains[2]]),
@@ -267,9 +267,12 @@ def test_namespace_remap_moves_every_topic(ros_graph) -> None:
     probe.wait_connected()
     tip, sections, path = probe.answer(description.wire_ids, wire_strains(description, arcs))
     _check_answer(description, arcs, tip, sections, path)
-    ros_graph.spin_until(lambda: probe.latest_status('/robot1/sma_kinematics') is not None,
+    name = '/robot1/sma_kinematics: kinematics'
+    ros_graph.spin_until(lambda: probe.latest_status(name) is not None,
                          timeout=5.0, message='the namespaced diagnostics status')
-    assert _values(probe.latest_status('/robot1/sma_kinematics'))['robot'] == 'fish_3segment'
+    status = probe.latest_status(name)
+    assert _values(status)['robot'] == 'fish_3segment'
+    assert status.hardware_id == 'robot1/fish_3segment'
     topics = {name for name, _ in probe.node.get_topic_names_and_types()}
     assert {'/robot1/tip_pose', '/robot1/sections', '/robot1/backbone',
             '/robot1/markers'} <= topics
