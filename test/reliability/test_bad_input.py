@@ -262,3 +262,33 @@ def test_malformed_bag_player_exits_2(ros_graph, tmp_path, damage):
     assert result.returncode == 2, (damage, lines)
     assert len(lines) == 1 and lines[0].startswith('play: error:'), (damage, lines)
     assert 'Traceback' not in result.stderr
+
+
+@pytest.mark.timeout(90)
+def test_integers_are_taken_for_floating_point_parameters(ros_graph, probe):
+    """Numbers as users type them: ``-p publish_rate:=100`` (an integer on the command line)
+    starts the nodes with that double; an integer set at run time on a double parameter is
+    taken as the double and then validated as any other value."""
+    from rcl_interfaces.msg import ParameterType
+
+    ros_graph.start('sma_driver', 'driver', params={'publish_rate': 100})
+    ctl = ros_graph.start('sma_control', 'controller', params={'control_rate': 100, 'kp': 3})
+    kin = ros_graph.start('sma_kinematics', 'kinematics', params={'markers_period': 1})
+    probe.wait_states()
+    kin.wait_for_output('listening on', timeout=30.0)
+    for node, name, want in (('/sma_driver', 'publish_rate', 100.0),
+                             ('/sma_controller', 'control_rate', 100.0),
+                             ('/sma_controller', 'kp', 3.0),
+                             ('/sma_kinematics', 'markers_period', 1.0)):
+        value, = probe.get_params(node, [name])
+        assert value.type == ParameterType.PARAMETER_DOUBLE, (node, name, value)
+        assert value.double_value == want, (node, name, value)
+    assert probe.set_param('/sma_controller', 'kp', 2).successful
+    value, = probe.get_params('/sma_controller', ['kp'])
+    assert (value.type, value.double_value) == (ParameterType.PARAMETER_DOUBLE, 2.0)
+    # coerced, then validated: still no raise of a limit, no zero watchdog
+    above = probe.set_param('/sma_driver', 'max_current', 1)
+    assert not above.successful and 'raise' in above.reason, above.reason
+    assert not probe.set_param('/sma_driver', 'command_timeout', 0).successful
+    assert not probe.set_param('/sma_kinematics', 'backbone_samples', 2.5).successful
+    assert ctl.alive() and kin.alive()

@@ -44,7 +44,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from sma_kinematics.parameters import robot_hardware_id
+from sma_kinematics.parameters import declare, integers_as_doubles, robot_hardware_id
 from sma_kinematics.robot_description import load_robot
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -115,7 +115,7 @@ class ControllerNode(Node):
         self.n = len(self.wire_ids)
         base = LoopConfig.from_description(d, load_calibration=False)
         for decl in declarations(SETTING_PARAMETERS + (PRESET_PARAMETER,), d, base):
-            self.declare_parameter(*decl)
+            declare(self, *decl)
         self.settings = build_settings(self._values(), d)
         self.start_settings = self.settings     # runtime bounds of the safety parameters
         sensing = load_sensing(self.settings.calibration, d)
@@ -173,6 +173,7 @@ class ControllerNode(Node):
         # running in order on the main executor
         self.create_service(Trigger, '~/clear', guard('~/clear', self._on_clear,
                                                       self._service_failed))
+        self.add_pre_set_parameters_callback(integers_as_doubles(self))
         self.add_on_set_parameters_callback(guard('set_parameters', self._validate_parameters,
                                                   self._parameters_failed))
         self.add_post_set_parameters_callback(guard('parameters', self._apply_parameters))

@@ -29,6 +29,7 @@ import array
 import math
 import sys
 import time
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -44,7 +45,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
-from sma_kinematics.parameters import HARDWARE_ID_TEXT, robot_hardware_id
+from sma_kinematics.parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles,
+                                       robot_hardware_id)
 from sma_kinematics.robot_description import load_robot
 from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, make_executor,
                                     set_thread_priority)
@@ -166,6 +168,7 @@ class DriverNode(LifecycleNode):
         self.create_service(Trigger, '~/estop', self._on_estop)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/enable', self._on_enable)
+        self.add_pre_set_parameters_callback(integers_as_doubles(self))
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=self._steady)
@@ -208,7 +211,7 @@ class DriverNode(LifecycleNode):
         self._defaults = driver_defaults(d)
         df = self._defaults
         ceiling = float(absolute_limits(d).max())
-        p = self.declare_parameter
+        p = partial(declare, self)
         cfg: dict[str, Any] = {'robot': robot}
         cfg['backend'] = p('backend', 'sim', _descriptor(
             f'hardware backend, one of {BACKEND_NAMES}', _S, read_only=True)).value

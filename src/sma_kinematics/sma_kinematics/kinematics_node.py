@@ -61,7 +61,8 @@ from .mappings import StrainSolver
 from .markers import MarkerBuilder
 from .messages import (REJECT_REASONS, InputRejected, PathBuffer, PoseBuffer, SectionsBuffer,
                        WireStrainDecoder)
-from .parameters import HARDWARE_ID_TEXT, robot_hardware_id, status_name
+from .parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles, robot_hardware_id,
+                         status_name)
 from .parameters import descriptor as _descriptor
 from .robot_description import DEFAULT_ROBOT, RobotDescription, load_robot
 from .runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
@@ -167,6 +168,7 @@ class KinematicsNode(Node):
         self._diag_timer = self.create_timer(self.config.diagnostics_period,
                                              self._publish_diagnostics)
         self._start_display_timers()
+        self.add_pre_set_parameters_callback(integers_as_doubles(self))
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.get_logger().info(
@@ -197,16 +199,16 @@ class KinematicsNode(Node):
             'publish_markers', True,
             _descriptor('publish the markers topic (backbone, wires, disks)',
                         ParameterType.PARAMETER_BOOL)).value
-        markers_period = self.declare_parameter(
-            'markers_period', 0.1,
+        markers_period = declare(
+            self, 'markers_period', 0.1,
             _descriptor('minimum time between two markers messages [s]; 0 = one per input',
                         ParameterType.PARAMETER_DOUBLE, float_range=(0.0, 10.0))).value
-        diag_period = self.declare_parameter(
-            'diagnostics_period', 1.0,
+        diag_period = declare(
+            self, 'diagnostics_period', 1.0,
             _descriptor('period of the /diagnostics status [s]',
                         ParameterType.PARAMETER_DOUBLE, float_range=(0.05, 60.0))).value
-        backbone_period = self.declare_parameter(
-            'backbone_period', 0.02,
+        backbone_period = declare(
+            self, 'backbone_period', 0.02,
             _descriptor('minimum time between two backbone messages [s]; 0 = one per input',
                         ParameterType.PARAMETER_DOUBLE, float_range=(0.0, 10.0))).value
         executor = self.declare_parameter(
