@@ -25,7 +25,14 @@ from .self_sensing import PairBending
 from .types import WireMode
 from .wire_drive import WireDrive
 
-__all__ = ['Plan', 'Signals', 'Record', 'ResistanceSlopes', 'SectionControl']
+__all__ = ['Plan', 'Signals', 'Record', 'ResistanceSlopes', 'SectionControl', 'STRAIGHT']
+
+#: [rad] a section target of less bending |κℓ| is straight; held for :data:`STRAIGHT_HOLD`
+#: it leaves every wire of the section at the pre-heat floor.
+STRAIGHT = 1e-6
+#: [s] a straight target held this long is a straight section, not a setpoint trajectory
+#: passing through zero (a swim stroke's zero crossing keeps its wires' heating going).
+STRAIGHT_HOLD = 0.25
 
 
 class Plan(NamedTuple):
@@ -152,12 +159,14 @@ class SectionControl:
     def reset(self) -> None:
         """Forget controller state (the drives are reset by the loop, which owns them all)."""
         self.lead.reset()
+        self._straight_since: float | None = None    # s: since when the target is straight
 
     def idle(self) -> None:
         """No plan: the pre-heaters restart, the lead forgets its target."""
         for d in self.drives:
             d.pre.reset()
         self.lead.reset()
+        self._straight_since = None
 
     def set_plan(self, old: Plan | None, plan: Plan, last_currents: NDArray) -> None:
         """A new plan replaces ``old``: a new kind continues bumplessly from the currents."""
@@ -171,8 +180,32 @@ class SectionControl:
         """One tick of ``plan``: writes the section's commands and terms into ``rec``."""
         if plan.kind == 'wires':
             self._wires_step(plan, sig, dt, rec)
+        elif self._held_straight(plan, sig.now):
+            self.straight_step(plan, sig, dt, rec)
         else:
             self.shape_step(plan, arc, sig, dt, rec, flags, rest)
+
+    def _held_straight(self, plan: Plan, now: float | None) -> bool:
+        """Whether the section's target has been straight for :data:`STRAIGHT_HOLD`."""
+        if plan.arc is None or not abs(plan.arc.kappa * plan.arc.length) < STRAIGHT \
+                or now is None:
+            self._straight_since = None
+            return False
+        if self._straight_since is None or now < self._straight_since:
+            self._straight_since = now
+        return now - self._straight_since >= STRAIGHT_HOLD
+
+    def straight_step(self, plan: Plan, sig: Signals, dt: float, rec: Record) -> None:
+        """A straight target: nothing pulls, every wire at the pre-heat floor -- the backbone
+        holds the section straight, and warming a wire towards its transformation (or two
+        against each other) would only heat the robot. The PIDs wait at the floor."""
+        for j, d in zip(self.wires, self.drives):
+            rec.sp[j] = (plan.r_targets or {}).get(j, math.nan)
+            rec.meas[j] = sig.last_r[j]
+            d.strain.set_output(d.floor - d.onset)
+            if d.pair_resistance is not None:
+                d.pair_resistance.set_output(d.floor - d.onset)
+            rec.out[j], rec.modes[j] = d.idle(dt)
 
     def shape_step(self, plan: Plan, arc: Arc | None, sig: Signals, dt: float, rec: Record,
                    flags: list[str], rest: Any) -> None:

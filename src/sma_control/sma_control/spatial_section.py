@@ -37,6 +37,11 @@ class SpatialSection(SectionControl):
         self._heating_up: set[int] = set()     # pulling wires not yet at their onset heat
         self._pulling: frozenset = frozenset()  # the wires that pulled at the last step
 
+    def straight_step(self, plan: Plan, sig: Signals, dt: float, rec: Record) -> None:
+        super().straight_step(plan, sig, dt, rec)
+        self._pulling = frozenset()      # the next bend starts its pulls afresh
+        self._heating_up.clear()
+
     def shape_step(self, plan: Plan, arc: Arc | None, sig: Signals, dt: float, rec: Record,
                    flags: list[str], rest: Any) -> None:
         cfg = self.config

@@ -558,6 +558,43 @@ def _hold_step(ros_graph: Any, d: Any, section: str, beta_deg: float) -> None:
 
 
 @pytest.mark.graph
+@pytest.mark.timeout(90)
+def test_goergen_zero_target_leaves_only_the_floor_current(ros_graph):
+    """goergen_3wire through the graph: bent to α = κℓ 12°, then a held zero target (re-sent
+    at 20 Hz). Once the target has been straight for a second, every wire carries the pre-heat
+    floor alone -- on the simulator's truth of the current that flows (``sim/wires``) -- and
+    the section stays straight within 1.5° (the backbone holds it; before, two wires pulled
+    against each other at ~0.3 A for as long as the zero target held and the section stood
+    at 0.9°)."""
+    from sensor_msgs.msg import JointState
+
+    d = load_robot('goergen_3wire')
+    drv, ctl = start_graph(ros_graph, 'goergen_3wire')
+    probe = Probe(ros_graph)
+    probe.wait_ready()
+    flowing: list[tuple[float, dict[str, float]]] = []
+    probe.node.create_subscription(
+        JointState, 'sim/wires',
+        lambda m: flowing.append((time.monotonic(), dict(zip(m.name, m.position)))), 50)
+    sec = d.sections[0]
+    floor = LoopConfig.from_description(d, load_calibration=False).preheat.floor
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 8.0:
+        bent = time.monotonic() - t0 < 3.0
+        probe.send_sections({f'{sec.id}/kappa': math.radians(12.0) / sec.length if bent else 0.0,
+                             f'{sec.id}/phi': 0.5})
+        ros_graph.spin_for(0.05)
+    late = [row for t, row in flowing if t - t0 >= 4.0]
+    assert len(late) > 20, len(late)
+    for w in d.wire_ids:
+        top = max(row[f'{w}/current'] for row in late)
+        assert top <= floor + 0.005, (w, top, floor)
+    bend = [abs(row[f'{sec.id}/kappa']) * sec.length for t, row in probe.truth if t - t0 >= 4.0]
+    assert bend and math.degrees(max(bend)) < 1.5, math.degrees(max(bend))
+    assert ctl.alive() and drv.alive()
+
+
+@pytest.mark.graph
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize('latency', [0.0, 0.03], ids=['direct', 'latency_30ms'])
 def test_goergen_tip_circle_through_the_graph(ros_graph, latency):

@@ -692,3 +692,36 @@ def test_goergen_thermal_map_is_geometric_when_cold_and_corrects_a_hot_wire():
     rise = float(np.interp(0.16 * r0[0], m.heat_knots, m.coefficients))
     assert 0.002 < rise < 0.008
     assert hot.strains[0] == pytest.approx(1.021 / math.sqrt(1.0 + rise) - 1.0, abs=1e-4)
+
+
+@pytest.mark.parametrize('robot, law', [('fish_3segment', 'thermal'),
+                                        ('fish_3segment', 'resistance_pid'),
+                                        ('goergen_3wire', 'spatial')])
+def test_held_zero_target_leaves_every_wire_at_the_floor(robot, law):
+    """Mechanism of the straight target, every section law: bent to κℓ 15°, then a held zero
+    target; from 0.5 s after it on every command is the pre-heat floor (a zero crossing of a
+    moving setpoint is no held zero: ``test_swim_pattern_is_tracked``), and from 2 s after it
+    the truth is straight within 1.5°. Before, the fish's resistance PID kept 0.16 A on its
+    pulling wire and the Goergen section two wires at ~0.3 A against each other."""
+    d = load_robot(robot)
+    over = {'thermal_pair': None} if law == 'resistance_pid' else {}
+    loop = ControlLoop(d, LoopConfig.from_description(d, **over))
+    sim = RobotSim(d, seed=4)
+    sec, dt = d.sections[0], 0.005
+    floor = loop.config.preheat.floor
+    late_currents, late_bend = [], []
+    for k in range(int(8.0 / dt)):
+        t = k * dt
+        loop.set_section_setpoint(sec.id, (math.radians(15.0) if t < 4.0 else 0.0) / sec.length,
+                                  0.3)
+        m = sim.measure()
+        out = loop.update(m.resistance, m.current, dt, sim.time)
+        sim.step(out.currents, dt)
+        if t >= 4.5:
+            idx = [j for j, w in enumerate(d.wires) if w.section == sec.id]
+            late_currents.append(out.currents[idx])
+        if t >= 6.0:                 # the wires cooled back through their hysteresis
+            arc = sim.truth().arcs[0]
+            late_bend.append(abs(arc.kappa) * arc.length)
+    assert np.max(late_currents) == pytest.approx(floor, abs=1e-12), np.max(late_currents)
+    assert math.degrees(max(late_bend)) < 1.5, math.degrees(max(late_bend))
