@@ -12,7 +12,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.json')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
     install_requires=['setuptools'],
@@ -32,6 +32,7 @@ setup(
             'scenario = sma_bringup.scenario_node:main',
             'demo = sma_bringup.demo:main',
             'report = sma_bringup.report:main',
+            'foxglove = sma_bringup.foxglove.bridge_main:main',
         ],
     },
 )

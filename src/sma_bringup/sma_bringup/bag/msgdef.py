@@ -37,8 +37,11 @@ def split_type(type_name: str) -> tuple[str, str]:
 
 
 @functools.lru_cache(maxsize=None)
-def share_directory(package: str) -> Path:
-    """The ``share/<package>`` directory of an installed interface package."""
+def share_directory(package: str, kind: str = 'msg') -> Path:
+    """The ``share/<package>`` directory of an installed interface package.
+
+    ``kind`` is the subdirectory it must have: ``'msg'`` (messages) or ``'srv'`` (services).
+    """
     candidates: list[Path] = []
     try:
         from ament_index_python.packages import get_package_share_directory
@@ -56,7 +59,7 @@ def share_directory(package: str) -> Path:
     except Exception:
         pass
     for path in candidates:
-        if (path / 'msg').is_dir():
+        if (path / kind).is_dir():
             return path
     raise MessageDefinitionError(f'interface package {package!r} not found (looked in '
                                  f'{[str(c) for c in candidates]!r})')
@@ -83,6 +86,26 @@ def dependencies(text: str, package: str) -> list[str]:
     return sorted(deps)
 
 
+def _with_dependencies(text: str, package: str, type_name: str) -> str:
+    """``text`` followed by the delimited definitions of every type it depends on."""
+    seen: set[tuple[str, str]] = set()
+
+    def append(body: str, pkg: str, depth: int) -> str:
+        if depth <= 0:
+            raise MessageDefinitionError(f'definition of {type_name!r} nests too deeply')
+        out = body
+        for dep in dependencies(body, pkg):
+            dep_pkg, dep_name = split_type(dep)
+            if (dep_pkg, dep_name) in seen:
+                continue
+            seen.add((dep_pkg, dep_name))
+            out += ('\n' + DELIMITER + f'MSG: {dep}\n'
+                    + append(_msg_text(dep_pkg, dep_name), dep_pkg, depth - 1))
+        return out
+
+    return append(text, package, 50)
+
+
 @functools.lru_cache(maxsize=None)
 def full_text(type_name: str) -> str:
     """The ``ros2msg`` schema text of ``type_name`` with all its dependencies.
@@ -97,23 +120,47 @@ def full_text(type_name: str) -> str:
     str
         The definition text as rosbag2 stores it in an MCAP schema record.
     """
-    seen: set[tuple[str, str]] = set()
-
-    def append(pkg: str, name: str, depth: int) -> str:
-        if depth <= 0:
-            raise MessageDefinitionError(f'definition of {type_name!r} nests too deeply')
-        text = _msg_text(pkg, name)
-        out = text
-        for dep in dependencies(text, pkg):
-            dep_pkg, dep_name = split_type(dep)
-            if (dep_pkg, dep_name) in seen:
-                continue
-            seen.add((dep_pkg, dep_name))
-            out += '\n' + DELIMITER + f'MSG: {dep}\n' + append(dep_pkg, dep_name, depth - 1)
-        return out
-
     pkg, name = split_type(type_name)
-    return append(pkg, name, 50)
+    return _with_dependencies(_msg_text(pkg, name), pkg, type_name)
+
+
+_SRV_RE = re.compile(r'^([a-zA-Z0-9_]+)/srv/([a-zA-Z0-9_]+)$')
+_SRV_SPLIT_RE = re.compile(r'^---[ \t]*$', re.MULTILINE)
+
+
+@functools.lru_cache(maxsize=None)
+def service_texts(type_name: str) -> tuple[str, str]:
+    """The ``ros2msg`` schema texts of a service's request and response, with dependencies.
+
+    Parameters
+    ----------
+    type_name : str
+        ``'pkg/srv/Type'``; its ``.srv`` file is split at the ``---`` line and each half is
+        completed as :func:`full_text` completes a message.
+
+    Returns
+    -------
+    tuple of str
+        ``(request_text, response_text)``.
+    """
+    match = _SRV_RE.match(type_name)
+    if match is None:
+        raise MessageDefinitionError(f'not a service type name: {type_name!r} '
+                                     f"(expected 'pkg/srv/Type')")
+    pkg, name = match.group(1), match.group(2)
+    path = share_directory(pkg, 'srv') / 'srv' / f'{name}.srv'
+    try:
+        text = path.read_text(encoding='utf-8')
+    except OSError:
+        raise MessageDefinitionError(f'no .srv definition for {type_name} at '
+                                     f'{str(path)!r}') from None
+    parts = _SRV_SPLIT_RE.split(text, maxsplit=1)
+    if len(parts) != 2:
+        raise MessageDefinitionError(f'{str(path)!r} has no --- line between request and '
+                                     f'response')
+    request, response = parts[0], parts[1].lstrip('\n')
+    return (_with_dependencies(request, pkg, type_name),
+            _with_dependencies(response, pkg, type_name))
 
 
 @functools.lru_cache(maxsize=None)
