@@ -141,7 +141,7 @@ class FoxgloveBridge(Node):
         self._topics: dict[str, _Topic] = {}
         self._by_channel: dict[int, _Topic] = {}
         self._client_channels: dict[tuple[int, int], Any] = {}    # -> publisher or None
-        self._publishers: dict[str, Any] = {}
+        self._setpoint_publishers: dict[str, Any] = {}
         self._requests: queue.SimpleQueue[tuple[Any, ...]] = queue.SimpleQueue()
         self.refused_publish = 0
         self.forwarded_publish = 0
@@ -283,10 +283,10 @@ class FoxgloveBridge(Node):
             self._status(f'refused: {reason}', StatusLevel.Error)
             self.get_logger().warning(f'client {client_id}: {reason}')
             return
-        if topic not in self._publishers:
+        if topic not in self._setpoint_publishers:
             qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-            self._publishers[topic] = self.create_publisher(JointState, topic, qos)
-        self._client_channels[(client_id, channel_id)] = self._publishers[topic]
+            self._setpoint_publishers[topic] = self.create_publisher(JointState, topic, qos)
+        self._client_channels[(client_id, channel_id)] = self._setpoint_publishers[topic]
         self.get_logger().info(f'client {client_id} publishes on {topic}')
 
     def _on_unadvertise(self, client_id: int, channel_id: int) -> None:

@@ -1,0 +1,341 @@
+"""The Foxglove bridge: its pure parts, its command line, and graph tests with a real client.
+
+The graph tests run the driver (sim backend), controller and kinematics node and the bridge as
+processes, and the Foxglove WebSocket client from npm (``test/foxglove_client``: the protocol
+library of the Foxglove app, with ``ws``) as another process; an rclpy subscriber in the test
+receives the same topics, and the client's bytes must be those very messages.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from sma_bringup.bag.msgdef import full_text, service_texts
+from sma_bringup.foxglove import (BridgeConfig, BridgeConfigError, capabilities, channel_spec,
+                                  check_client_channel, select_topics, services,
+                                  split_parameter_key, validate_config)
+from sma_bringup.foxglove.config import PARAMETER_TEXT, usage
+from sma_bringup.foxglove.gating import parameter_key
+from sma_bringup.foxglove.testing import ClientRun, client_missing
+from sma_bringup.runner import executable_path
+from sma_bringup.sim import params_file_for
+
+CLIENT = Path(__file__).resolve().parents[3] / 'test' / 'foxglove_client'
+SETPOINT = 'sensor_msgs/msg/JointState'
+
+
+# --- pure parts ---------------------------------------------------------------------------
+
+def test_defaults_bind_loopback_and_switch_everything_off():
+    cfg = validate_config(BridgeConfig())
+    assert (cfg.host, cfg.port) == ('127.0.0.1', 8765)
+    assert capabilities(cfg) == [] and services(cfg) == []
+    assert set(cfg.topics) >= {'wire_states', 'markers', 'backbone', 'tip_pose', 'sections',
+                               '/diagnostics'}
+
+
+@pytest.mark.parametrize('changes, message', [
+    ({'host': 'localhost:80'}, "'localhost:80'"),
+    ({'port': 70000}, '70000'),
+    ({'topics': ()}, 'at least one'),
+    ({'topics': ('wire states',)}, "'wire states'"),
+    ({'allow_enable_reset': True}, 'allow_estop'),
+    ({'allow_parameter_write': True}, 'allow_parameter_read'),
+    ({'message_backlog': 1}, 'message_backlog'),
+], ids=['host', 'port', 'no-topics', 'bad-topic', 'enable-without-estop',
+        'write-without-read', 'backlog'])
+def test_bad_parameters_are_refused_naming_the_value(changes, message):
+    with pytest.raises(BridgeConfigError, match=re.escape(message)):
+        validate_config(BridgeConfig(**changes))
+
+
+def test_each_switch_opens_only_its_own_capability():
+    assert capabilities(BridgeConfig(allow_publish=True)) == ['clientPublish']
+    assert capabilities(BridgeConfig(allow_parameter_read=True)) == ['parameters']
+    only_estop = BridgeConfig(allow_estop=True)
+    assert capabilities(only_estop) == ['services']
+    assert [s.name for s in services(only_estop)] == ['estop']
+    both = BridgeConfig(allow_estop=True, allow_enable_reset=True)
+    assert [s.name for s in services(both)] == ['estop', 'enable', 'reset']
+
+
+def test_client_channels_only_on_the_setpoint_topics_as_cdr_joint_states():
+    ok = frozenset({'/r1/setpoint/sections', '/r1/setpoint/wires'})
+    assert check_client_channel('/r1/setpoint/sections', 'cdr', SETPOINT, ok) == ''
+    assert check_client_channel('/r1/setpoint/wires', 'cdr', SETPOINT, ok) == ''
+    assert "'/r1/current_command'" in check_client_channel('/r1/current_command', 'cdr',
+                                                           'std_msgs/msg/Float64MultiArray',
+                                                           ok)
+    assert "'json'" in check_client_channel('/r1/setpoint/wires', 'json', SETPOINT, ok)
+    assert 'std_msgs/msg/String' in check_client_channel('/r1/setpoint/wires', 'cdr',
+                                                         'std_msgs/msg/String', ok)
+
+
+def test_topic_selection_keeps_wanted_single_typed_topics_in_name_order():
+    graph = [('/r1/wire_states', ['sensor_msgs/msg/JointState']),
+             ('/r1/markers', ['visualization_msgs/msg/MarkerArray']),
+             ('/other', ['std_msgs/msg/String']),
+             ('/r1/sections', ['sensor_msgs/msg/JointState', 'std_msgs/msg/String'])]
+    found, warnings = select_topics(graph, {'/r1/wire_states', '/r1/markers', '/r1/sections'})
+    assert found == [('/r1/markers', 'visualization_msgs/msg/MarkerArray'),
+                     ('/r1/wire_states', 'sensor_msgs/msg/JointState')]
+    assert len(warnings) == 1 and "'/r1/sections'" in warnings[0]
+
+
+def test_channel_schema_is_the_bag_writers_definition_text():
+    spec = channel_spec('/markers', 'visualization_msgs/msg/MarkerArray')
+    assert spec.schema.decode() == full_text('visualization_msgs/msg/MarkerArray')
+    assert (spec.message_encoding, spec.schema_encoding) == ('cdr', 'ros2msg')
+    assert 'MSG: geometry_msgs/Pose' in spec.schema.decode()
+
+
+def test_service_texts_split_request_and_response():
+    request, response = service_texts('std_srvs/srv/SetBool')
+    assert request.split()[:2] == ['bool', 'data']
+    assert 'bool success' in response and 'string message' in response
+    assert service_texts('std_srvs/srv/Trigger')[0] == ''
+
+
+def test_parameter_keys_name_the_node_fully():
+    nodes = {'/r1/sma_driver', '/r1/sma_controller'}
+    key = parameter_key('/r1/sma_driver', 'max_current')
+    assert key == '/r1/sma_driver.max_current'
+    assert split_parameter_key(key, nodes) == ('/r1/sma_driver', 'max_current')
+    assert split_parameter_key('/r1/sma_controller.pid.kp', nodes) == ('/r1/sma_controller',
+                                                                       'pid.kp')
+    with pytest.raises(KeyError, match="'/r2/sma_driver.x'"):
+        split_parameter_key('/r2/sma_driver.x', nodes)
+
+
+def test_help_lists_every_parameter_and_bad_values_exit_2():
+    text = usage()
+    for name in PARAMETER_TEXT:
+        assert f'  {name} (default' in text
+    exe = str(executable_path('sma_bringup', 'foxglove'))
+    ok = subprocess.run([exe, '--help'], capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0 and 'allow_publish' in ok.stdout
+    bad = subprocess.run([exe, '--ros-args', '-p', 'allow_enable_reset:=true'],
+                         capture_output=True, text=True, timeout=60,
+                         env={**_loopback_env(), 'ROS_DOMAIN_ID': '89'})
+    assert bad.returncode == 2
+    assert bad.stderr.strip().splitlines()[-1].startswith('sma_foxglove: error: ')
+    assert 'allow_estop' in bad.stderr
+
+
+def _loopback_env() -> dict[str, str]:
+    import os
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    return env
+
+
+# --- graph tests --------------------------------------------------------------------------
+
+def _client_or_skip() -> None:
+    import shutil
+
+    if shutil.which('node') is None:
+        pytest.skip('node is not installed: the Foxglove client tests need node and npm')
+    reason = client_missing(CLIENT)
+    assert not reason, reason          # node is there: a missing install is a failure
+
+
+def _start_graph(ros_graph, namespace: str | None = None, **bridges):
+    """Driver, controller, kinematics; then one bridge per keyword (name -> parameters).
+    Returns {bridge name: port}."""
+    params = str(params_file_for('goergen_3wire'))
+    for pkg, exe in (('sma_driver', 'driver'), ('sma_control', 'controller'),
+                     ('sma_kinematics', 'kinematics')):
+        ros_graph.start(pkg, exe, '--ros-args', '--params-file', params, namespace=namespace)
+    ports = {}
+    for name, extra in bridges.items():
+        proc = ros_graph.start('sma_bringup', 'foxglove', params={'port': 0, **extra},
+                               namespace=namespace, name=name)
+        match = proc.wait_for_output(r'serving on ws://127\.0\.0\.1:(\d+)', timeout=60)
+        ports[name] = int(match.group(1))
+    return ports
+
+
+def _raw_collector(ros_graph, topics):
+    """An rclpy subscriber (raw) per topic; returns {topic: [bytes, ...]}."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sma_bringup.bag.ros import message_class
+
+    node = ros_graph.node('foxglove_probe')
+    got: dict[str, list[bytes]] = {}
+    for topic, type_name in topics.items():
+        box = got.setdefault(topic, [])
+        node.create_subscription(message_class(type_name), topic, box.append,
+                                 QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+                                 raw=True)
+    return node, got
+
+
+def _same_values(decoded, msg, path=''):
+    """The client's decoded message equals the rclpy message, field by field."""
+    import numpy as np
+
+    if hasattr(msg, 'get_fields_and_field_types'):
+        for field in msg.get_fields_and_field_types():
+            _same_values(decoded[field], getattr(msg, field), f'{path}.{field}')
+        return
+    if isinstance(msg, (list, tuple, array.array, np.ndarray)):
+        assert len(decoded) == len(msg), path
+        for i, (d, m) in enumerate(zip(decoded, list(msg))):
+            _same_values(d, m.item() if isinstance(m, np.generic) else m, f'{path}[{i}]')
+        return
+    if isinstance(msg, float) and math.isnan(msg):
+        assert decoded == 'NaN', path
+    elif isinstance(msg, bytes):
+        assert list(decoded) == list(msg), path
+    else:
+        assert decoded == msg, (path, decoded, msg)
+
+
+TOPICS = {'wire_states': 'sensor_msgs/msg/JointState', 'sections': 'sensor_msgs/msg/JointState',
+          'tip_pose': 'geometry_msgs/msg/PoseStamped', 'backbone': 'nav_msgs/msg/Path',
+          'markers': 'visualization_msgs/msg/MarkerArray'}
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(300)
+def test_client_receives_the_graphs_cdr_bytes_and_its_setpoint_moves_the_robot(ros_graph):
+    """Namespace /robot1; the client subscribes to the display topics, decodes them from the
+    advertised schema text, and publishes a bending setpoint that the controller follows
+    (truth on sim/sections)."""
+    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+    from sma_bringup.bag.ros import message_class
+
+    _client_or_skip()
+    ns = '/robot1'
+    ports = _start_graph(ros_graph, namespace=ns, sma_foxglove={'allow_publish': True})
+    full = {f'{ns}/{t}': ty for t, ty in TOPICS.items()}
+    node, got = _raw_collector(ros_graph, full)
+    truth: list = []
+    node.create_subscription(JointState, f'{ns}/sim/sections', truth.append,
+                             qos_profile_sensor_data)
+    ros_graph.spin_until(lambda: all(len(b) > 2 for b in got.values()), timeout=90,
+                         message='every display topic from the graph')
+    kappa = 2.0                                     # 1/m: 11.5 deg central angle on 100 mm
+    plan = {'url': f'ws://127.0.0.1:{ports["sma_foxglove"]}', 'subscribe': sorted(full),
+            'seconds': 6, 'keep': 30,
+            'publish': {'topic': f'{ns}/setpoint/sections', 'schemaName': SETPOINT,
+                        'message': {'header': {'stamp': {'sec': 0, 'nanosec': 0},
+                                               'frame_id': ''},
+                                    'name': ['s1/kappa', 's1/phi'],
+                                    'position': [kappa, 0.0], 'velocity': [], 'effort': []},
+                        'count': 150, 'interval_ms': 40}}
+    client = ClientRun(CLIENT, plan, ros_graph.workdir)
+    ros_graph.spin_until(lambda: client.proc.poll() is not None, timeout=120,
+                         message='the Foxglove client to finish')
+    result = client.result(timeout=10)
+    ros_graph.spin_for(3.0)         # the rclpy side has every message the client could have
+    assert result['errors'] == [], result['errors']
+    assert result['serverInfo']['capabilities'] == ['clientPublish']
+    channels = {c['topic']: c for c in result['channels']}
+    for topic, type_name in full.items():
+        ch = channels[topic]
+        assert (ch['encoding'], ch['schemaEncoding'], ch['schemaName']) == ('cdr', 'ros2msg',
+                                                                            type_name)
+        assert ch['schema'] == full_text(type_name)
+    assert f'{ns}/setpoint/sections' in channels and f'{ns}/sim/sections' in channels
+    assert not any(t.startswith('/wire_states') for t in channels)    # nothing outside ns
+    for topic, type_name in full.items():
+        kept = result['messages'].get(topic, [])
+        assert len(kept) >= 3, (topic, result['counts'])
+        ours = {b.hex(): b for b in got[topic]}
+        for item in kept:
+            assert item['hex'] in ours, f'{topic}: the client got bytes rclpy never saw'
+            msg = deserialize_message(ours[item['hex']], message_class(type_name))
+            _same_values(item['decoded'], msg, topic)
+    # the 200 Hz wire_states arrive whole: the client's count is the rclpy count over its
+    # subscription (within the subscription's start and end, 10 % of slack)
+    assert result['counts'][f'{ns}/wire_states'] >= 0.9 * 200 * 6 * 0.5
+    assert result['published'] == 150
+    assert truth, 'no sim/sections'
+    bend = [m.position[0] for m in truth[-25:]]
+    print(f'sim kappa after the client setpoint {kappa} 1/m: {bend[-1]:.2f} 1/m')
+    assert min(bend) > 0.5 * kappa, bend       # the robot bent towards the client's setpoint
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(300)
+def test_switches_gate_publish_services_and_parameters_and_no_limit_is_raised(ros_graph):
+    """A bridge with every switch off refuses to be published to and offers no service; a
+    second one with e-stop and parameter writes: reads parameters, sets only what the driver
+    accepts (a lower current limit, never a higher one, never a read-only parameter), and
+    latches the driver's e-stop; enable and reset stay unoffered without their switch."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import JointState
+
+    _client_or_skip()
+    ports = _start_graph(ros_graph, sma_foxglove={},
+                         sma_foxglove_ops={'allow_estop': True, 'allow_parameter_read': True,
+                                           'allow_parameter_write': True})
+    node = ros_graph.node('foxglove_probe')
+    states: list = []
+    truth: list = []
+    node.create_subscription(JointState, 'wire_states', states.append, qos_profile_sensor_data)
+    node.create_subscription(JointState, 'sim/sections', truth.append, qos_profile_sensor_data)
+    ros_graph.spin_until(lambda: len(states) > 10 and len(truth) > 5, timeout=90,
+                         message='wire_states and sim/sections')
+    setpoint = {'topic': '/setpoint/sections', 'schemaName': SETPOINT,
+                'message': {'header': {'stamp': {'sec': 0, 'nanosec': 0}, 'frame_id': ''},
+                            'name': ['s1/kappa', 's1/phi'], 'position': [3.0, 0.0],
+                            'velocity': [], 'effort': []}, 'count': 50, 'interval_ms': 40}
+    closed = ClientRun(CLIENT, {'url': f'ws://127.0.0.1:{ports["sma_foxglove"]}',
+                                'wait_for_channels': ['/wire_states'], 'publish': setpoint,
+                                'services': [{'name': '/sma_driver/estop'}],
+                                'seconds': 3}, ros_graph.workdir, 'closed')
+    ros_graph.spin_until(lambda: closed.proc.poll() is not None, timeout=120,
+                         message='the client of the closed bridge')
+    off = closed.result(timeout=10)
+    assert off['serverInfo']['capabilities'] == []
+    assert off['services'] == [{'name': '/sma_driver/estop', 'advertised': False}]
+    assert any(s['level'] == 2 for s in off['statuses']), off['statuses']   # refused
+    assert max(abs(m.position[0]) for m in truth[-10:]) < 0.5     # still straight [1/m]
+    assert 'sma_foxglove' not in {i.node_name for i in
+                                  node.get_publishers_info_by_topic('/setpoint/sections')}
+
+    key = '/sma_driver.max_current'
+    ops = ClientRun(CLIENT, {'url': f'ws://127.0.0.1:{ports["sma_foxglove_ops"]}',
+                             'get_parameters': [],
+                             'set_parameters': [{'name': key, 'value': 5.0},
+                                                {'name': '/sma_driver.robot', 'value': 'x'},
+                                                {'name': '/sma_driver.sensing_current',
+                                                 'value': 0.015}],
+                             'services': [{'name': '/sma_driver/enable',
+                                           'request': {'data': True}},
+                                          {'name': '/sma_driver/estop'}]},
+                    ros_graph.workdir, 'ops')
+    ros_graph.spin_until(lambda: ops.proc.poll() is not None, timeout=120,
+                         message='the client of the operations bridge')
+    res = ops.result(timeout=10)
+    assert res['errors'] == [], res['errors']
+    assert sorted(res['serverInfo']['capabilities'])[:2] == ['parameters', 'parametersSubscribe']
+    params = {p['name']: p['value'] for p in res['parameters']}
+    limit = params[key]
+    assert 0.0 < limit < 5.0 and params['/sma_driver.robot'] == 'goergen_3wire'
+    assert '/sma_controller.robot' in params and '/sma_kinematics.robot' in params
+    after = {p['name']: p['value'] for p in res['parametersAfterSet']}
+    assert after[key] == limit                           # the driver refused to raise it
+    assert after['/sma_driver.robot'] == 'goergen_3wire'
+    assert after['/sma_driver.sensing_current'] == pytest.approx(0.015)   # accepted
+    texts = ' | '.join(s['message'] for s in res['statuses'])
+    assert 'refused by /sma_driver: /sma_driver.max_current' in texts
+    assert '/sma_driver.robot is read-only' in texts
+    assert res['services'][0] == {'name': '/sma_driver/enable', 'advertised': False}
+    estop = res['services'][1]
+    assert estop['advertised'] and estop['response']['success'] is True, estop
+    count = len(states)
+    ros_graph.spin_until(lambda: len(states) > count + 100, timeout=30,
+                         message='wire_states after the e-stop')
+    assert max(max(m.effort) for m in states[-50:]) < 0.005      # A: every channel at zero
