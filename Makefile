@@ -5,6 +5,8 @@ SHELL := /bin/bash
 VENV    := .venv
 PYTHON  ?= python3
 ROBOT   ?= goergen_3wire
+LIVE    ?=
+FOXGLOVE_CLIENT := test/foxglove_client
 PYTEST_ARGS ?=
 SOURCES := $(shell find src -type f \( -name '*.py' -o -name '*.xml' -o -name '*.yaml' -o -name '*.cfg' -o -name '*.md' \) -not -path '*/__pycache__/*' -not -path '*/test/*')
 
@@ -19,10 +21,11 @@ ACTIVATE := source $(VENV)/bin/activate && source install/setup.bash
 help:
 	@echo "make setup   - virtual environment in .venv/, pinned dependencies, colcon build into install/"
 	@echo "make demo    - setup, then the simulated robot doing a real task (ROBOT=$(ROBOT)); bag and plots in demo_output/"
+	@echo "               LIVE=1: also the Foxglove bridge on ws://127.0.0.1:8765 (the task starts once a client subscribes)"
 	@echo "make test    - setup, then the whole test suite"
 	@echo "make benchmark - setup, then the benchmark scripts (figures printed, nothing asserted)"
 
-setup: install/.built
+setup: install/.built $(FOXGLOVE_CLIENT)/node_modules/.installed
 
 $(VENV)/.installed: requirements.txt
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
@@ -35,8 +38,15 @@ install/.built: $(VENV)/.installed $(SOURCES)
 	@source $(VENV)/bin/activate && colcon list --base-paths src | grep -v 'ros.ament_python' && { echo "a package is not built as ament_python (check its package.xml)"; exit 1; } || true
 	touch $@
 
+# The Foxglove WebSocket client of the bridge's tests (npm packages, pinned by the lock file);
+# without node the setup goes on and those tests skip, saying why.
+$(FOXGLOVE_CLIENT)/node_modules/.installed: $(FOXGLOVE_CLIENT)/package.json $(FOXGLOVE_CLIENT)/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+		cd $(FOXGLOVE_CLIENT) && npm ci --no-audit --no-fund --loglevel=error && touch node_modules/.installed; \
+	else echo "npm not found: the Foxglove client tests will be skipped (install node >= 18 with npm)"; fi
+
 demo: setup
-	$(ACTIVATE) && ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} python -m sma_bringup.demo --robot $(ROBOT) --output demo_output
+	$(ACTIVATE) && ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} python -m sma_bringup.demo --robot $(ROBOT) --output demo_output $(if $(LIVE),--foxglove)
 
 test: setup
 	$(ACTIVATE) && python -m pytest $(PYTEST_ARGS)

@@ -1,13 +1,16 @@
 """``make demo``: the whole simulated graph doing the robot's default task; bag, plots, table.
 
-``python -m sma_bringup.demo --robot R --output DIR`` (also ``ros2 run sma_bringup demo``)
+``python -m sma_bringup.demo --robot R --output DIR [--foxglove]`` (also ``ros2 run sma_bringup
+demo``; ``make demo LIVE=1`` adds ``--foxglove``)
 
 Runs the robot's default scenario through the sim runner (:mod:`sma_bringup.sim`: driver with
 the sim backend, controller and kinematics node as processes, the scenario publisher and the
 recorder), records the contract topics into ``DIR/bag``, then writes the report
 (:mod:`sma_bringup.report`) into ``DIR``: ``bending.png`` (setpoint vs self-sensed vs true
 central angle), ``currents.png``, ``resistance.png``, ``tip_path.png`` (3-D), ``summary.txt``
-(the printed table), and the children's logs in ``DIR/logs``.
+(the printed table), and the children's logs in ``DIR/logs``. With ``--foxglove`` the Foxglove
+bridge runs with the graph (ws://127.0.0.1:8765, view only); the task starts once a Foxglove
+client subscribes, or after :data:`LIVE_WAIT` seconds.
 
 Default task per robot (bounded so that the demo takes well under 3 minutes):
 
@@ -36,6 +39,7 @@ from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.robot_description import DEFAULT_ROBOT, SHIPPED_ROBOTS, load_robot
 
 DEFAULT_DOMAIN_ID = 71
+LIVE_WAIT = 120.0             # s the live demo waits for Foxglove to connect before the task
 #: Scenario options of the demo per robot kind (the rest are the scenario's defaults).
 DEMO_OPTIONS: dict[str, dict[str, Any]] = {
     'spatial': {'turns': 1.0},
@@ -72,7 +76,7 @@ def _prepare(output: Path) -> Path:
 
 
 def run(robot: str, output: Path, scenario: str | None = None,
-        domain_id: int | None = None, out: Any = None) -> int:
+        domain_id: int | None = None, out: Any = None, foxglove: bool = False) -> int:
     """Run the demo (module docstring); the exit code (0 ok, 1 failed)."""
     from sma_bringup import report
     from sma_bringup.sim import SimOptions
@@ -88,7 +92,9 @@ def run(robot: str, output: Path, scenario: str | None = None,
     start = time.monotonic()
     code = run_sim(SimOptions(robot=robot, scenario=name, scenario_options=options,
                               record=bag, log_dir=output / 'logs', domain_id=domain_id,
-                              extra_custom_data={'source': 'sma_bringup.demo'}), out=out)
+                              extra_custom_data={'source': 'sma_bringup.demo'},
+                              foxglove=foxglove, foxglove_wait=LIVE_WAIT if foxglove else 0.0),
+                   out=out)
     if code != 0:
         raise DemoError(f'the sim graph failed (exit {code}); logs in '
                         f'{str(output / "logs")!r}')
@@ -120,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="scenario instead of the robot's default demo task")
     parser.add_argument('--domain-id', type=int, default=None,
                         help=f'ROS domain id (default $ROS_DOMAIN_ID, else {DEFAULT_DOMAIN_ID})')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='watch it live: the Foxglove bridge on ws://127.0.0.1:8765; the '
+                             f'task starts once Foxglove subscribes (at most {LIVE_WAIT:g} s)')
     return parser
 
 
@@ -145,7 +154,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         probe = args.output if args.output.exists() else args.output.parent
         if probe.exists() and not os.access(probe if str(probe) else Path('.'), os.W_OK):
             raise PermissionError(f'{str(probe)!r} is not writable')
-        return run(args.robot, args.output, args.scenario, args.domain_id)
+        return run(args.robot, args.output, args.scenario, args.domain_id,
+                   foxglove=args.foxglove)
     except (DemoError, OSError, ValueError) as exc:
         print(f'demo: error: {" ".join(str(exc).split())}', file=sys.stderr)
         return 1

@@ -1,7 +1,7 @@
 """``ros2 run sma_bringup sim``: the whole graph on the simulated robot, as processes.
 
 ``sim [--robot R] [--scenario S] [--set K=V ...] [--record DIR] [--duration S] [--hold]
-[--network] [--log-dir DIR]``
+[--network] [--log-dir DIR] [--foxglove [--foxglove-port N] [--foxglove-wait S]]``
 
 Starts ``sma_driver driver`` (backend sim), ``sma_control controller`` and ``sma_kinematics
 kinematics`` -- the executables ``ros2 run`` starts -- with the robot's parameter file
@@ -11,14 +11,17 @@ kinematics node offers ``sections`` (it publishes once the strains are finite). 
 optionally starts the recorder (``record``, all contract topics) and the scenario publisher
 (``scenario``), streams every child's output with a
 ``[name]`` prefix, and runs until Ctrl-C (SIGINT/SIGTERM), ``--duration`` seconds, the end of the
-scenario (unless ``--hold``), or a child dying. A scenario that drives the wires itself
-(``calibration``: open-loop currents on ``current_command``) runs with the driver alone -- no
-controller, no kinematics -- and records ``wire_states``, ``current_command``, the
+scenario (unless ``--hold``), or a child dying. With ``--foxglove`` the bridge
+(``sma_bringup foxglove``, node ``sma_foxglove``, view only) joins the graph once it is ready,
+the address to open in Foxglove and the shipped layout are printed, and the scenario starts
+once a client subscribes (or after ``--foxglove-wait`` seconds). A scenario that drives the
+wires itself (``calibration``: open-loop currents on ``current_command``) runs with the driver
+alone -- no controller, no kinematics -- and records ``wire_states``, ``current_command``, the
 simulator's truth and ``/diagnostics``: the bag ``python -m sma_control.calibration --bag``
 fits the self-sensing maps to. It then stops the children in this order:
 scenario, controller (which commands zero current as it exits), kinematics, driver (zero current
-on every channel, hardware closed), recorder (bag finalised), says why, and exits 0 -- or 1 when
-a child died, failed to start, or exited with an error.
+on every channel, hardware closed), bridge, recorder (bag finalised), says why, and exits 0 --
+or 1 when a child died, failed to start, or exited with an error.
 
 DDS stays on this machine: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user set it
 (``--network`` keeps the user's or the DDS defaults); ``ROS_DOMAIN_ID`` when set, else a free id
@@ -56,7 +59,9 @@ CONTRACT_TOPICS = ('wire_states', 'current_command', 'wire_strain', 'sections', 
 #: What a scenario that drives the wires itself (no controller, no kinematics) records.
 OPEN_LOOP_TOPICS = ('wire_states', 'current_command', 'sim/sections', 'sim/tip_pose',
                     'sim/wires', '/diagnostics')
-STOP_ORDER = ('scenario', 'controller', 'kinematics', 'driver', 'record')
+STOP_ORDER = ('scenario', 'controller', 'kinematics', 'driver', 'foxglove', 'record')
+FOXGLOVE_PORT = 8765
+LAYOUT_FILE = 'foxglove_layout.json'
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
@@ -77,6 +82,9 @@ class SimOptions:
     ready_timeout: float = READY_TIMEOUT
     domain_id: int | None = None
     extra_custom_data: dict[str, str] = field(default_factory=dict)
+    foxglove: bool = False
+    foxglove_port: int = FOXGLOVE_PORT
+    foxglove_wait: float = 0.0
 
 
 def params_file_for(robot: str) -> Path | None:
@@ -92,6 +100,35 @@ def params_file_for(robot: str) -> Path | None:
     except PackageNotFoundError:
         path = Path(__file__).resolve().parents[1] / 'config' / f'{name}.yaml'
     return path if path.is_file() else None
+
+
+def layout_file() -> Path:
+    """The shipped Foxglove layout (``share/sma_bringup/config/foxglove_layout.json``)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+    try:
+        return Path(get_package_share_directory('sma_bringup')) / 'config' / LAYOUT_FILE
+    except PackageNotFoundError:
+        return Path(__file__).resolve().parents[1] / 'config' / LAYOUT_FILE
+
+
+def start_foxglove(sup: Supervisor, opts: SimOptions, probe: 'GraphProbe', stop: Any) -> None:
+    """Start the bridge, print where to connect, wait for a client up to ``foxglove_wait``."""
+    bridge = sup.start(ChildSpec('foxglove', 'sma_bringup', 'foxglove',
+                                 ('--ros-args', '-p', f'port:={opts.foxglove_port}')))
+    sup.wait_until(lambda: bridge.matches(r'serving on ws://'), opts.ready_timeout,
+                   'the Foxglove bridge', probe.spin, stop.is_set)
+    sup.say(f'Foxglove: open ws://127.0.0.1:{opts.foxglove_port} (Open connection > Foxglove '
+            f'WebSocket), then Layouts > Import {layout_file()}')
+    if opts.foxglove_wait > 0:
+        sup.say(f'waiting up to {opts.foxglove_wait:g} s for a Foxglove client to subscribe')
+        try:
+            sup.wait_until(lambda: bridge.matches(r'forwarding /'), opts.foxglove_wait,
+                           'a Foxglove client', probe.spin, stop.is_set)
+        except RunnerError as exc:
+            if not bridge.alive() or stop.is_set():
+                raise
+            sup.say(f'{exc}: going on without one')
 
 
 def node_args(robot: str, params_file: Path | None) -> tuple[str, ...]:
@@ -230,6 +267,8 @@ def run(opts: SimOptions, out: Any = None) -> int:
             sup.wait_until(lambda: probe.publishes('sma_kinematics', 'sections'), wait,
                            'the kinematics node to offer sections', probe.spin, stop.is_set)
             sup.say('ready: driver active, controller publishing, kinematics up')
+        if opts.foxglove:
+            start_foxglove(sup, opts, probe, stop)
         scenario_topic = 'current_command' if open_loop else 'setpoint/sections'
         if opts.record is not None:
             topics = list(opts.record_topics or (OPEN_LOOP_TOPICS if open_loop
@@ -337,6 +376,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f'timeout of each start-up stage [s] (default {READY_TIMEOUT:g})')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS domain id (default: $ROS_DOMAIN_ID, else a free one)')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='also run the Foxglove bridge (view only, 127.0.0.1) and print '
+                             'the address to open')
+    parser.add_argument('--foxglove-port', type=int, default=FOXGLOVE_PORT, metavar='N',
+                        help=f'port of the bridge (default {FOXGLOVE_PORT})')
+    parser.add_argument('--foxglove-wait', type=float, default=0.0, metavar='S',
+                        help='start the scenario once a Foxglove client subscribes, or after '
+                             'S seconds (default 0: at once)')
     return parser
 
 
@@ -379,6 +426,12 @@ def parse_args(argv: Sequence[str] | None) -> SimOptions:
         parser.error(f'ROS_DOMAIN_ID must be an integer within 0..232, got {env_domain!r}')
     if a.record is not None and a.record.exists():
         parser.error(f'--record: {str(a.record)!r} already exists')
+    if not 1 <= a.foxglove_port <= 65535:
+        parser.error(f'--foxglove-port must be within 1..65535, got {a.foxglove_port!r}')
+    if not (math.isfinite(a.foxglove_wait) and a.foxglove_wait >= 0):
+        parser.error(f'--foxglove-wait must be >= 0 s, got {a.foxglove_wait!r}')
+    if (a.foxglove_wait or a.foxglove_port != FOXGLOVE_PORT) and not a.foxglove:
+        parser.error('--foxglove-port and --foxglove-wait need --foxglove')
     if a.params_file is not None and not a.params_file.is_file():
         parser.error(f'--params-file: no file {str(a.params_file)!r}')
     return SimOptions(robot=a.robot, scenario=scenario, scenario_options=options,
@@ -386,7 +439,9 @@ def parse_args(argv: Sequence[str] | None) -> SimOptions:
                       record_topics=tuple(a.record_topics) if a.record_topics else None,
                       duration=a.duration, hold=a.hold, network=a.network,
                       params_file=a.params_file, log_dir=a.log_dir,
-                      ready_timeout=a.ready_timeout, domain_id=a.domain_id)
+                      ready_timeout=a.ready_timeout, domain_id=a.domain_id,
+                      foxglove=a.foxglove, foxglove_port=a.foxglove_port,
+                      foxglove_wait=a.foxglove_wait)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

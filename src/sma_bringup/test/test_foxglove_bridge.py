@@ -113,6 +113,52 @@ def test_parameter_keys_name_the_node_fully():
         split_parameter_key('/r2/sma_driver.x', nodes)
 
 
+def _layout_topics_and_panels(node, found, panels):
+    if isinstance(node, str):
+        panels.append(node)
+    elif isinstance(node, dict):
+        for key in ('first', 'second'):
+            _layout_topics_and_panels(node[key], found, panels)
+
+
+def test_shipped_layout_shows_only_topics_the_bridge_forwards_with_fields_they_have():
+    import json
+
+    from sma_bringup.bag.ros import message_class
+    from sma_bringup.sim import layout_file
+
+    path = layout_file()
+    assert path.name == 'foxglove_layout.json' and path.is_file()
+    layout = json.loads(path.read_text())
+    panels: list[str] = []
+    _layout_topics_and_panels(layout['layout'], set(), panels)
+    assert sorted(panels) == sorted(layout['configById'])
+    assert {p.split('!')[0] for p in panels} >= {'3D', 'Plot', 'RawMessages'}
+    forwarded = {t if t.startswith('/') else '/' + t for t in BridgeConfig().topics}
+    types = {**{'/' + t: ty for t, ty in TOPICS.items()},
+             '/sim/sections': SETPOINT, '/setpoint/sections': SETPOINT,
+             '/sim/tip_pose': 'geometry_msgs/msg/PoseStamped',
+             '/current_command': 'std_msgs/msg/Float64MultiArray',
+             '/sma_controller/state': SETPOINT, '/diagnostics':
+             'diagnostic_msgs/msg/DiagnosticArray'}
+    seen = set()
+    for panel_id, config in layout['configById'].items():
+        paths = [p['value'] for p in config.get('paths', [])]
+        paths += [config[k] for k in ('topicPath', 'topicToRender') if k in config]
+        paths += list(config.get('topics', {}))
+        for value in paths:
+            topic, _, field = value.partition('.')
+            assert topic in forwarded, (panel_id, value)
+            seen.add(topic)
+            if field:
+                name = re.match(r'(\w+)', field).group(1)
+                msg = message_class(types[topic])()
+                assert name in msg.get_fields_and_field_types(), (panel_id, value)
+    assert {'/markers', '/tip_pose', '/sections', '/wire_states',
+            '/sma_controller/state'} <= seen
+    assert layout['configById']['3D!sma_robot']['followTf'] == 'base_link'
+
+
 def test_help_lists_every_parameter_and_bad_values_exit_2():
     text = usage()
     for name in PARAMETER_TEXT:

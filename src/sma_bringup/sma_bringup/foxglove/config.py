@@ -17,6 +17,9 @@ DISCOVERY_PERIOD_RANGE = (0.1, 60.0)     # s
 CONTRACT_TOPICS = ('wire_states', 'current_command', 'wire_strain', 'sections', 'tip_pose',
                    'backbone', 'markers', 'setpoint/sections', 'setpoint/wires',
                    'sim/sections', 'sim/tip_pose', '/diagnostics')
+#: What the bridge forwards by default: the contract, and the controller's per-wire state
+#: (setpoint, measurement, PID terms, mode) that the shipped layout plots.
+DEFAULT_TOPICS = CONTRACT_TOPICS + ('sma_controller/state',)
 
 
 class BridgeConfigError(ValueError):
@@ -53,7 +56,7 @@ class BridgeConfig:
 
     host: str = DEFAULT_HOST
     port: int = DEFAULT_PORT
-    topics: tuple[str, ...] = CONTRACT_TOPICS
+    topics: tuple[str, ...] = DEFAULT_TOPICS
     allow_publish: bool = False
     allow_estop: bool = False
     allow_enable_reset: bool = False
@@ -111,7 +114,7 @@ PARAMETER_TEXT = {
             'protocol has no authentication: tunnel with ssh -L rather than bind 0.0.0.0)',
     'port': 'TCP port of the server, 0..65535 (0: any free port, printed at start)',
     'topics': 'topics forwarded to clients (relative names resolve in the namespace); default: '
-              'the topic contract',
+              'the topic contract and sma_controller/state',
     'allow_publish': 'clients may publish setpoint/sections and setpoint/wires (nothing else)',
     'allow_estop': 'clients may call the driver\'s ~/estop',
     'allow_enable_reset': 'clients may also call the driver\'s ~/enable and ~/reset (needs '
