@@ -19,6 +19,9 @@
 //   get_parameters     names (empty list: all)
 //   set_parameters     [{name, value}]
 //   stall_after_s      stop reading the socket after this many seconds (a slow client)
+//   stall_seconds      how long it stops reading (default: until the end)
+//   record_all         topics of which every message is recorded: bytes as hex and the
+//                      arrival time (ms since the epoch, sub-millisecond) in `all`
 //
 // Prints one JSON object on stdout: serverInfo, channels (with schema text), per topic the
 // message count, the kept messages (hex bytes and decoded values), status messages, service
@@ -37,8 +40,9 @@ const keep = plan.keep ?? 50;
 const result = {
   serverInfo: null, channels: [], counts: {}, messages: {}, statuses: [], services: [],
   parameters: null, parametersAfterSet: null, published: 0, errors: [], gaps: {},
-  receiveTimesNs: {},
+  receiveTimesNs: {}, all: {},
 };
+const recordAll = new Set(plan.record_all ?? []);
 const channelsById = new Map();
 const channelsByTopic = new Map();
 const readers = new Map();
@@ -106,6 +110,11 @@ client.on('message', ({ subscriptionId, timestamp, data }) => {
   if (topic === undefined) return;
   result.counts[topic] = (result.counts[topic] ?? 0) + 1;
   const bytes = new Uint8Array(data.buffer, data.byteOffset, data.byteLength);
+  if (recordAll.has(topic)) {
+    const all = result.all[topic] ?? (result.all[topic] = { hex: [], arrivalMs: [] });
+    all.hex.push(Buffer.from(bytes).toString('hex'));
+    all.arrivalMs.push(performance.timeOrigin + performance.now());
+  }
   const kept = result.messages[topic] ?? (result.messages[topic] = []);
   const times = result.receiveTimesNs[topic] ?? (result.receiveTimesNs[topic] = []);
   if (times.length < 100000) times.push(String(timestamp));
@@ -156,7 +165,14 @@ async function run() {
   }
   const started = Date.now();
   if (plan.stall_after_s !== undefined) {
-    setTimeout(() => { ws._socket.pause(); result.stalled = true; }, plan.stall_after_s * 1000);
+    setTimeout(() => {
+      ws._socket.pause();
+      result.stalled = true;
+      if (plan.stall_seconds !== undefined) {
+        setTimeout(() => { ws._socket.resume(); result.resumed = true; },
+          plan.stall_seconds * 1000);
+      }
+    }, plan.stall_after_s * 1000);
   }
   if (plan.publish) {
     const p = plan.publish;
@@ -210,7 +226,7 @@ async function run() {
   }
   const left = (plan.seconds ?? 0) * 1000 - (Date.now() - started);
   if (left > 0) await sleep(left);
-  if (result.stalled) ws._socket.resume();
+  if (result.stalled && !result.resumed) ws._socket.resume();
   client.close();
 }
 

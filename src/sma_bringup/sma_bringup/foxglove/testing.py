@@ -12,7 +12,7 @@ import subprocess
 from pathlib import Path
 from typing import Any, Mapping
 
-__all__ = ['ClientRun', 'client_missing', 'hex_bytes']
+__all__ = ['ClientRun', 'client_missing', 'hex_bytes', 'missing_in_span']
 
 
 def client_missing(folder: Path) -> str:
@@ -75,3 +75,31 @@ class ClientRun:
 def hex_bytes(data: bytes) -> str:
     """The hex text the client reports a message's bytes as."""
     return bytes(data).hex()
+
+
+def missing_in_span(received_hex: list[str], reference: list[bytes]) -> tuple[int, int, int]:
+    """Messages a client lost, judged against a reference subscriber of the same topic.
+
+    Parameters
+    ----------
+    received_hex : list of str
+        The client's messages, as hex, in arrival order.
+    reference : list of bytes
+        The same topic's messages as a direct subscriber got them, in order.
+
+    Returns
+    -------
+    tuple of int
+        ``(missing, span, foreign)``: of the reference messages from the first to the last one
+        the client got (``span`` of them), how many it did not get; and how many of the
+        client's messages the reference never saw.
+    """
+    ref_hex = [bytes(b).hex() for b in reference]
+    index = {h: i for i, h in enumerate(ref_hex)}
+    positions = [index[h] for h in received_hex if h in index]
+    foreign = len(received_hex) - len(positions)
+    if not positions:
+        return 0, 0, foreign
+    got = set(received_hex)
+    span = ref_hex[min(positions):max(positions) + 1]
+    return sum(1 for h in span if h not in got), len(span), foreign
