@@ -385,3 +385,86 @@ def test_switches_gate_publish_services_and_parameters_and_no_limit_is_raised(ro
     ros_graph.spin_until(lambda: len(states) > count + 100, timeout=30,
                          message='wire_states after the e-stop')
     assert max(max(m.effort) for m in states[-50:]) < 0.005      # A: every channel at zero
+
+
+def _rss_mib(pid: int) -> float:
+    import os
+
+    return int(Path(f'/proc/{pid}/statm').read_text().split()[1]) * os.sysconf(
+        'SC_PAGE_SIZE') / 2**20
+
+
+@pytest.mark.graph
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_load_forwards_30_s_of_wire_states_whole_and_a_slow_client_holds_nothing_up(ros_graph):
+    """The driver publishes wire_states at 1 kHz (what it reaches on a loaded machine is
+    printed) besides the display topics. One client receives wire_states and the display
+    topics for 30 s: of the messages a direct rclpy subscriber got in the same span, it misses
+    at most 0.1 % (none expected). Then a client that stops reading for 15 s: the bridge's
+    memory stays within 64 MiB of where it was (the SDK's per-client queue is bounded:
+    message_backlog messages), and the direct subscriber keeps receiving at >= 50 % of the
+    rate before: the graph is not held up (the load of a shared machine moves the driver's
+    rate by tens of percent; a bridge that stopped taking from its reliable reader would cut
+    it to a few Hz, each publish waiting for the reader's queue)."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from sma_bringup.foxglove.testing import missing_in_span
+
+    _client_or_skip()
+    params = str(params_file_for('goergen_3wire'))
+    ros_graph.start('sma_driver', 'driver', '--ros-args', '--params-file', params,
+                    params={'publish_rate': 1000.0})
+    for pkg, exe in (('sma_control', 'controller'), ('sma_kinematics', 'kinematics')):
+        ros_graph.start(pkg, exe, '--ros-args', '--params-file', params)
+    bridge = ros_graph.start('sma_bringup', 'foxglove', params={'port': 0})
+    port = int(bridge.wait_for_output(r'serving on ws://127\.0\.0\.1:(\d+)', 60).group(1))
+    node = ros_graph.node('foxglove_reference')
+    ref: list[bytes] = []
+    node.create_subscription(JointState, 'wire_states', ref.append,
+                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+                             raw=True)
+    bridge.wait_for_output(r'advertised /markers', 90)
+    ros_graph.spin_until(lambda: len(ref) > 500, timeout=60, message='wire_states')
+    display = ['/sections', '/tip_pose', '/backbone', '/markers', '/sim/sections']
+    start = len(ref)
+    client = ClientRun(CLIENT, {'url': f'ws://127.0.0.1:{port}',
+                                'subscribe': ['/wire_states'] + display, 'seconds': 30,
+                                'keep': 1, 'record_all': ['/wire_states']},
+                       ros_graph.workdir, 'load')
+    ros_graph.spin_until(lambda: client.proc.poll() is not None, timeout=120,
+                         message='the 30 s client')
+    res = client.result(timeout=10)
+    got = res['all']['/wire_states']['hex']
+    missing, span, foreign = missing_in_span(got, ref[start:])
+    rate = span / 30.0
+    print(f'load: wire_states {rate:.0f} Hz for 30 s, client missed {missing} of {span}, '
+          f'{foreign} not seen by the reference; display '
+          + ', '.join(f'{t} {res["counts"].get(t, 0) / 30:.0f} Hz' for t in display))
+    assert res['errors'] == [], res['errors']
+    assert span > 30 * 150                 # Hz: even a loaded machine publishes this much
+    assert missing <= 0.001 * span, (missing, span)
+    assert all(res['counts'].get(t, 0) > 30 for t in display), res['counts']
+
+    rss0 = _rss_mib(bridge.popen.pid)
+    slow = ClientRun(CLIENT, {'url': f'ws://127.0.0.1:{port}',
+                              'subscribe': ['/wire_states'] + display, 'seconds': 19,
+                              'keep': 1, 'stall_after_s': 2, 'stall_seconds': 15},
+                     ros_graph.workdir, 'slow')
+    ros_graph.spin_for(3.0)
+    before = len(ref)
+    rss = []
+    for _ in range(12):
+        ros_graph.spin_for(1.0)
+        rss.append(_rss_mib(bridge.popen.pid))
+    during = (len(ref) - before) / 12.0
+    ros_graph.spin_until(lambda: slow.proc.poll() is not None, timeout=60,
+                         message='the slow client')
+    slow_res = slow.result(timeout=10)
+    print(f'slow client: bridge RSS {rss0:.0f} -> max {max(rss):.0f} MiB; reference '
+          f'{during:.0f} Hz during the stall against {rate:.0f} Hz before; the client got '
+          f'{slow_res["counts"].get("/wire_states", 0)} wire_states')
+    assert max(rss) - rss0 < 64.0, rss
+    assert during >= 0.5 * rate, (during, rate)
+    assert slow_res['counts'].get('/wire_states', 0) > 0
