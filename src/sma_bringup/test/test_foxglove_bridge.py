@@ -174,6 +174,22 @@ def test_help_lists_every_parameter_and_bad_values_exit_2():
     assert 'allow_estop' in bad.stderr
 
 
+@pytest.mark.parametrize('argv, message', [
+    (['--foxglove-wait', '5'], 'need --foxglove'),
+    (['--foxglove', '--foxglove-port', '0'], '--foxglove-port must be within 1..65535'),
+    (['--foxglove', '--foxglove-wait', '-1'], '--foxglove-wait must be >= 0 s'),
+], ids=['wait-without-foxglove', 'port', 'wait'])
+def test_sim_foxglove_options_are_checked(argv, message, capsys):
+    from sma_bringup.sim import parse_args
+
+    with pytest.raises(SystemExit) as info:
+        parse_args(argv)
+    assert info.value.code == 2
+    assert message in capsys.readouterr().err.strip().splitlines()[-1]
+    opts = parse_args(['--foxglove', '--foxglove-port', '8766', '--foxglove-wait', '30'])
+    assert (opts.foxglove, opts.foxglove_port, opts.foxglove_wait) == (True, 8766, 30.0)
+
+
 def _loopback_env() -> dict[str, str]:
     import os
     env = dict(os.environ)

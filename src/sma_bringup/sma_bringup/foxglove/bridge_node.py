@@ -480,16 +480,17 @@ class _Listener:
 
     def on_get_parameters(self, client: Any, param_names: list[str],
                           request_id: str | None = None) -> list[Parameter]:
-        try:
-            return self._bridge.get_parameters_for_client(list(param_names))
-        except Exception as exc:
-            self._bridge._status(f'parameters: {exc}', StatusLevel.Error)
-            return []
+        return self._answer(self._bridge.get_parameters_for_client, list(param_names))
 
     def on_set_parameters(self, client: Any, parameters: list[Parameter],
                           request_id: str | None = None) -> list[Parameter]:
+        return self._answer(self._bridge.set_parameters_for_client, list(parameters))
+
+    def _answer(self, handler: Callable[[list[Any]], list[Parameter]],
+                items: list[Any]) -> list[Parameter]:
+        """A parameter request's answer; a node that fails it becomes a status message."""
         try:
-            return self._bridge.set_parameters_for_client(list(parameters))
+            return handler(items)
         except Exception as exc:
             self._bridge._status(f'parameters: {exc}', StatusLevel.Error)
             return []
@@ -519,28 +520,29 @@ def _type_name(srv_type: type) -> str:
     return f'{module}/srv/{srv_type.__name__}'
 
 
+#: rcl parameter type -> (field of ParameterValue, element conversion, is an array, type hint)
+_FROM_ROS = {
+    RosType.PARAMETER_BOOL: ('bool_value', bool, False, None),
+    RosType.PARAMETER_INTEGER: ('integer_value', int, False, None),
+    RosType.PARAMETER_DOUBLE: ('double_value', float, False, ParameterType.Float64),
+    RosType.PARAMETER_STRING: ('string_value', str, False, None),
+    RosType.PARAMETER_BYTE_ARRAY: ('byte_array_value', bytes, False, None),
+    RosType.PARAMETER_BOOL_ARRAY: ('bool_array_value', bool, True, None),
+    RosType.PARAMETER_INTEGER_ARRAY: ('integer_array_value', int, True, None),
+    RosType.PARAMETER_DOUBLE_ARRAY: ('double_array_value', float, True,
+                                     ParameterType.Float64Array),
+    RosType.PARAMETER_STRING_ARRAY: ('string_array_value', str, True, None),
+}
+
+
 def _to_foxglove(key: str, value: RosValue) -> Parameter:
-    t = value.type
-    if t == RosType.PARAMETER_BOOL:
-        return Parameter(key, value=bool(value.bool_value))
-    if t == RosType.PARAMETER_INTEGER:
-        return Parameter(key, value=int(value.integer_value))
-    if t == RosType.PARAMETER_DOUBLE:
-        return Parameter(key, value=float(value.double_value), type=ParameterType.Float64)
-    if t == RosType.PARAMETER_STRING:
-        return Parameter(key, value=str(value.string_value))
-    if t == RosType.PARAMETER_BYTE_ARRAY:
-        return Parameter(key, value=bytes(value.byte_array_value))
-    if t == RosType.PARAMETER_BOOL_ARRAY:
-        return Parameter(key, value=[bool(v) for v in value.bool_array_value])
-    if t == RosType.PARAMETER_INTEGER_ARRAY:
-        return Parameter(key, value=[int(v) for v in value.integer_array_value])
-    if t == RosType.PARAMETER_DOUBLE_ARRAY:
-        return Parameter(key, value=[float(v) for v in value.double_array_value],
-                         type=ParameterType.Float64Array)
-    if t == RosType.PARAMETER_STRING_ARRAY:
-        return Parameter(key, value=[str(v) for v in value.string_array_value])
-    return Parameter(key)
+    """An rcl parameter value as the SDK's parameter ``key`` (no value when unset)."""
+    if value.type not in _FROM_ROS:
+        return Parameter(key)
+    field, convert, is_array, hint = _FROM_ROS[value.type]
+    raw = getattr(value, field)
+    native = [convert(v) for v in raw] if is_array else convert(raw)
+    return Parameter(key, value=native, type=hint)
 
 
 def _to_ros(name: str, value: Any, current: Parameter | None) -> RosParameter:
