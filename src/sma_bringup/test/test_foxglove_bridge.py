@@ -65,6 +65,15 @@ def test_each_switch_opens_only_its_own_capability():
     assert [s.name for s in services(both)] == ['estop', 'enable', 'reset']
 
 
+def test_binding_beyond_loopback_is_warned_about_with_what_it_opens():
+    from sma_bringup.foxglove.gating import exposure_warning
+
+    assert exposure_warning(BridgeConfig()) == ''
+    assert exposure_warning(BridgeConfig(host='::1')) == ''
+    text = exposure_warning(BridgeConfig(host='0.0.0.0', allow_estop=True))
+    assert "'0.0.0.0'" in text and 'no authentication' in text and 'services' in text
+
+
 def test_client_channels_only_on_the_setpoint_topics_as_cdr_joint_states():
     ok = frozenset({'/r1/setpoint/sections', '/r1/setpoint/wires'})
     assert check_client_channel('/r1/setpoint/sections', 'cdr', SETPOINT, ok) == ''

@@ -41,7 +41,7 @@ from .channels import ChannelSpec, channel_spec, select_topics
 from .config import PARAMETER_TEXT, BridgeConfig, validate_config
 from .gating import (CAP_CLIENT_PUBLISH, CAP_PARAMETERS, CAP_SERVICES, DRIVER_NODE,
                      PARAMETER_NODES, PUBLISHABLE_TOPICS, capabilities, check_client_channel,
-                     parameter_key, services, split_parameter_key)
+                     exposure_warning, parameter_key, services, split_parameter_key)
 
 NODE_NAME = 'sma_foxglove'
 #: Messages taken per subscription per wake-up, and the depth of each raw subscription.
@@ -162,6 +162,8 @@ class FoxgloveBridge(Node):
         self.create_timer(cfg.discovery_period, self.discover)
         self.discover()
         caps = capabilities(cfg) or ['none (view only)']
+        if exposure_warning(cfg):
+            self.get_logger().warning(exposure_warning(cfg))
         self.get_logger().info(f'serving on {self.url} (capabilities: {", ".join(caps)}); '
                                f'open it in Foxglove: Open connection > Foxglove WebSocket')
 

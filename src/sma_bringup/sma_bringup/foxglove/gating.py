@@ -9,6 +9,7 @@ value that would raise a current limit).
 
 from __future__ import annotations
 
+import ipaddress
 from dataclasses import dataclass
 
 from .config import BridgeConfig
@@ -99,3 +100,15 @@ def split_parameter_key(key: str, nodes: set[str] | frozenset[str]) -> tuple[str
         if key.startswith(node + '.') and len(key) > len(node) + 1:
             return node, key[len(node) + 1:]
     raise KeyError(f'parameter {key!r} belongs to none of the nodes {sorted(nodes)!r}')
+
+
+def exposure_warning(config: BridgeConfig) -> str:
+    """What binding beyond loopback exposes (``''`` for a loopback address)."""
+    if ipaddress.ip_address(config.host).is_loopback:
+        return ''
+    text = (f'host {config.host!r} is not loopback: anyone who reaches port {config.port} sees '
+            f'the robot (the protocol has no authentication; prefer 127.0.0.1 and ssh -L)')
+    caps = capabilities(config)
+    if caps:
+        text += f', and may use {", ".join(caps)}'
+    return text
