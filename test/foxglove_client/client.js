@@ -12,9 +12,10 @@
 //   wait_for_channels  topics whose advertisement is awaited before anything else
 //   seconds            how long to collect after subscribing [s]
 //   keep               messages kept per topic (bytes as hex and decoded), default 50
-//   publish            {topic, schemaName, message, count, interval_ms}: advertise a client
-//                      channel, encode `message` with the ros2msg schema text of a channel
-//                      advertised by the server with the same schema name, send it count times
+//   publish            {topic, schemaName, message, count, interval_ms} or a list of them, in
+//                      turn: advertise a client channel, encode `message` with the ros2msg
+//                      schema text of a channel the server advertises with the same schema
+//                      name, send it count times
 //   services           [{name, request}]: call each advertised service (CDR request)
 //   get_parameters     names (empty list: all)
 //   set_parameters     [{name, value}]
@@ -174,8 +175,9 @@ async function run() {
       }
     }, plan.stall_after_s * 1000);
   }
-  if (plan.publish) {
-    const p = plan.publish;
+  const publishes = plan.publish === undefined ? []
+    : (Array.isArray(plan.publish) ? plan.publish : [plan.publish]);
+  for (const p of publishes) {
     const source = result.channels.find((c) => c.schemaName === p.schemaName);
     if (!source) throw new Error(`no advertised channel with schema ${p.schemaName}`);
     const writer = new MessageWriter(parse(source.schema, { ros2: true }));

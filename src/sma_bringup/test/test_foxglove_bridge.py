@@ -298,12 +298,16 @@ def test_client_receives_the_graphs_cdr_bytes_and_its_setpoint_moves_the_robot(r
     kappa = 2.0                                     # 1/m: 11.5 deg central angle on 100 mm
     plan = {'url': f'ws://127.0.0.1:{ports["sma_foxglove"]}', 'subscribe': sorted(full),
             'seconds': 6, 'keep': 30,
-            'publish': {'topic': f'{ns}/setpoint/sections', 'schemaName': SETPOINT,
-                        'message': {'header': {'stamp': {'sec': 0, 'nanosec': 0},
-                                               'frame_id': ''},
-                                    'name': ['s1/kappa', 's1/phi'],
-                                    'position': [kappa, 0.0], 'velocity': [], 'effort': []},
-                        'count': 150, 'interval_ms': 40}}
+            'publish': [
+                # the currents themselves are not a client's to command: refused
+                {'topic': f'{ns}/current_command', 'schemaName': 'std_msgs/msg/Float64MultiArray',
+                 'message': {'layout': {'dim': [], 'data_offset': 0}, 'data': [0.3, 0.3, 0.3]},
+                 'count': 5},
+                {'topic': f'{ns}/setpoint/sections', 'schemaName': SETPOINT,
+                 'message': {'header': {'stamp': {'sec': 0, 'nanosec': 0}, 'frame_id': ''},
+                             'name': ['s1/kappa', 's1/phi'],
+                             'position': [kappa, 0.0], 'velocity': [], 'effort': []},
+                 'count': 150, 'interval_ms': 40}]}
     client = ClientRun(CLIENT, plan, ros_graph.workdir)
     ros_graph.spin_until(lambda: client.proc.poll() is not None, timeout=120,
                          message='the Foxglove client to finish')
@@ -330,7 +334,13 @@ def test_client_receives_the_graphs_cdr_bytes_and_its_setpoint_moves_the_robot(r
     # the 200 Hz wire_states arrive whole: the client's count is the rclpy count over its
     # subscription (within the subscription's start and end, 10 % of slack)
     assert result['counts'][f'{ns}/wire_states'] >= 0.9 * 200 * 6 * 0.5
-    assert result['published'] == 150
+    assert result['published'] == 155
+    texts = [st['message'] for st in result['statuses']]
+    assert any(f"publishing on '{ns}/current_command' is not allowed" in t for t in texts), texts
+    assert 'sma_foxglove' not in {i.node_name for i in
+                                  node.get_publishers_info_by_topic(f'{ns}/current_command')}
+    assert 'sma_foxglove' in {i.node_name for i in
+                              node.get_publishers_info_by_topic(f'{ns}/setpoint/sections')}
     assert truth, 'no sim/sections'
     bend = [m.position[0] for m in truth[-25:]]
     print(f'sim kappa after the client setpoint {kappa} 1/m: {bend[-1]:.2f} 1/m')
@@ -343,14 +353,16 @@ def test_switches_gate_publish_services_and_parameters_and_no_limit_is_raised(ro
     """A bridge with every switch off refuses to be published to and offers no service; a
     second one with e-stop and parameter writes: reads parameters, sets only what the driver
     accepts (a lower current limit, never a higher one, never a read-only parameter), and
-    latches the driver's e-stop; enable and reset stay unoffered without their switch."""
+    latches the driver's e-stop; enable and reset stay unoffered without their switch, and a
+    third bridge with it releases the latch."""
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
     _client_or_skip()
     ports = _start_graph(ros_graph, sma_foxglove={},
                          sma_foxglove_ops={'allow_estop': True, 'allow_parameter_read': True,
-                                           'allow_parameter_write': True})
+                                           'allow_parameter_write': True},
+                         sma_foxglove_reset={'allow_estop': True, 'allow_enable_reset': True})
     node = ros_graph.node('foxglove_probe')
     states: list = []
     truth: list = []
@@ -410,6 +422,21 @@ def test_switches_gate_publish_services_and_parameters_and_no_limit_is_raised(ro
     ros_graph.spin_until(lambda: len(states) > count + 100, timeout=30,
                          message='wire_states after the e-stop')
     assert max(max(m.effort) for m in states[-50:]) < 0.005      # A: every channel at zero
+    # the second switch: enable and reset are offered, and reset releases the latch
+    reset = ClientRun(CLIENT, {'url': f'ws://127.0.0.1:{ports["sma_foxglove_reset"]}',
+                               'services': [{'name': '/sma_driver/reset'},
+                                            {'name': '/sma_driver/enable',
+                                             'request': {'data': True}}]},
+                      ros_graph.workdir, 'reset')
+    ros_graph.spin_until(lambda: reset.proc.poll() is not None, timeout=120,
+                         message='the client of the reset bridge')
+    answers = reset.result(timeout=10)['services']
+    assert [a['name'] for a in answers] == ['/sma_driver/reset', '/sma_driver/enable']
+    assert all(a['advertised'] and a['response']['success'] for a in answers), answers
+    count = len(states)
+    ros_graph.spin_until(lambda: len(states) > count + 200, timeout=30,
+                         message='wire_states after the reset')
+    assert min(max(m.effort) for m in states[-50:]) > 0.005     # A: sensing current again
 
 
 def _rss_mib(pid: int) -> float:
