@@ -11,6 +11,7 @@ from __future__ import annotations
 import array
 import math
 import re
+import socket
 import subprocess
 from pathlib import Path
 
@@ -168,19 +169,30 @@ def test_shipped_layout_shows_only_topics_the_bridge_forwards_with_fields_they_h
     assert layout['configById']['3D!sma_robot']['followTf'] == 'base_link'
 
 
-def test_help_lists_every_parameter_and_bad_values_exit_2():
+def test_help_lists_every_parameter():
     text = usage()
     for name in PARAMETER_TEXT:
         assert f'  {name} (default' in text
     exe = str(executable_path('sma_bringup', 'foxglove'))
     ok = subprocess.run([exe, '--help'], capture_output=True, text=True, timeout=60)
     assert ok.returncode == 0 and 'allow_publish' in ok.stdout
-    bad = subprocess.run([exe, '--ros-args', '-p', 'allow_enable_reset:=true'],
-                         capture_output=True, text=True, timeout=60,
-                         env={**_loopback_env(), 'ROS_DOMAIN_ID': '89'})
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(120)
+def test_bad_parameters_and_a_taken_port_exit_2_with_one_line(ros_graph):
+    exe = str(executable_path('sma_bringup', 'foxglove'))
+    bad = ros_graph.run([exe, '--ros-args', '-p', 'allow_enable_reset:=true'])
     assert bad.returncode == 2
     assert bad.stderr.strip().splitlines()[-1].startswith('sma_foxglove: error: ')
     assert 'allow_estop' in bad.stderr
+    wrong = ros_graph.run([exe, '--ros-args', '-p', 'port:=abc'])
+    assert wrong.returncode == 2 and "'port'" in wrong.stderr
+    with socket.socket() as taken:              # a port another server holds
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        busy = ros_graph.run([exe, '--ros-args', '-p', f'port:={taken.getsockname()[1]}'])
+    assert busy.returncode == 2 and 'Address already in use' in busy.stderr, busy.stderr
 
 
 @pytest.mark.parametrize('argv, message', [
@@ -197,13 +209,6 @@ def test_sim_foxglove_options_are_checked(argv, message, capsys):
     assert message in capsys.readouterr().err.strip().splitlines()[-1]
     opts = parse_args(['--foxglove', '--foxglove-port', '8766', '--foxglove-wait', '30'])
     assert (opts.foxglove, opts.foxglove_port, opts.foxglove_wait) == (True, 8766, 30.0)
-
-
-def _loopback_env() -> dict[str, str]:
-    import os
-    env = dict(os.environ)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    return env
 
 
 # --- graph tests --------------------------------------------------------------------------
