@@ -525,3 +525,37 @@ def test_load_forwards_30_s_of_wire_states_whole_and_a_slow_client_holds_nothing
     assert max(rss) - rss0 < 64.0, rss
     assert during >= 0.5 * rate, (during, rate)
     assert slow_res['counts'].get('/wire_states', 0) > 0
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(300)
+def test_sim_foxglove_prints_where_to_connect_and_starts_the_task_once_a_client_watches(
+        ros_graph):
+    """``sim --foxglove --foxglove-wait``: the one command of the live demo. The printed
+    address serves the graph, the printed layout file exists, and the scenario starts only
+    after the client subscribed; the client then sees the setpoints and the robot's markers."""
+    _client_or_skip()
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    proc = ros_graph.start('sma_bringup', 'sim', '--robot', 'goergen_3wire', '--scenario',
+                           'circle', '--set', 'ramp=0.5', '--foxglove', '--foxglove-port',
+                           str(port), '--foxglove-wait', '120', '--duration', '12')
+    match = proc.wait_for_output(r'\[sim\] Foxglove: open (ws://\S+) .* Import (\S+)',
+                                 timeout=180)
+    assert match.group(1) == f'ws://127.0.0.1:{port}'
+    assert Path(match.group(2)).is_file()
+    proc.wait_for_output(r'waiting up to 120 s for a Foxglove client', timeout=10)
+    assert "scenario 'circle'" not in proc.output()
+    client = ClientRun(CLIENT, {'url': match.group(1), 'seconds': 8, 'keep': 3,
+                                'subscribe': ['/markers', '/setpoint/sections'],
+                                'wait_for_channels': ['/markers']},
+                       ros_graph.workdir, 'live')
+    res = client.result(timeout=120)
+    code = proc.popen.wait(timeout=120)
+    out = proc.output()
+    assert code == 0, out[-3000:]
+    assert res['errors'] == [], res['errors']
+    assert res['counts'].get('/markers', 0) > 20                 # 10 Hz for ~8 s
+    assert res['counts'].get('/setpoint/sections', 0) > 50       # the scenario ran, 50 Hz
+    assert out.index('forwarding /') < out.index("scenario 'circle'")
