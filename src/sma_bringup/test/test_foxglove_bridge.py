@@ -268,8 +268,8 @@ def _same_values(decoded, msg, path=''):
         return
     if isinstance(msg, float) and math.isnan(msg):
         assert decoded == 'NaN', path
-    elif isinstance(msg, bytes):
-        assert list(decoded) == list(msg), path
+    elif isinstance(msg, bytes):                # uint8[] / a byte field (rclpy: 1 byte)
+        assert ([decoded] if isinstance(decoded, int) else list(decoded)) == list(msg), path
     else:
         assert decoded == msg, (path, decoded, msg)
 
@@ -559,3 +559,43 @@ def test_sim_foxglove_prints_where_to_connect_and_starts_the_task_once_a_client_
     assert res['counts'].get('/markers', 0) > 20                 # 10 Hz for ~8 s
     assert res['counts'].get('/setpoint/sections', 0) > 50       # the scenario ran, 50 Hz
     assert out.index('forwarding /') < out.index("scenario 'circle'")
+
+
+@pytest.mark.parametrize('robot', ['goergen_3wire', 'fish_3segment', 'atbr_tendril'])
+def test_shipped_bags_read_and_decode_with_the_foxglove_apps_libraries(robot):
+    """What Foxglove's *Open local file* does with our bags: ``read_bag.js`` reads the MCAP
+    file with @mcap/core (zstd chunks through @foxglove/wasm-zstd), parses every ros2msg schema
+    and decodes every message with @foxglove/rosmsg2-serialization. Counts per topic equal our
+    reader's, and the first messages are the same bytes, decoded to the values rclpy gives."""
+    import json
+    import shutil
+
+    from rclpy.serialization import deserialize_message
+    from sma_bringup.bag import BagReader
+    from sma_bringup.bag.ros import message_class
+
+    if shutil.which('node') is None:
+        pytest.skip('node is not installed: the Foxglove library tests need node and npm')
+    reason = client_missing(CLIENT)
+    assert not reason, reason
+    bag = Path(__file__).resolve().parents[3] / 'bags' / robot
+    (mcap,) = sorted(bag.glob('*.mcap'))
+    run = subprocess.run(['node', str(CLIENT / 'read_bag.js'), str(mcap), '2'],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:] + run.stdout[-2000:]
+    result = json.loads(run.stdout)
+    assert result['done'] and result['errors'] == []
+    reader = BagReader(bag)
+    infos = reader.topics
+    ours: dict[str, list[bytes]] = {}
+    for msg in reader.messages():
+        ours.setdefault(msg.topic, []).append(msg.data)
+    assert set(result['topics']) == set(ours)
+    for topic, entry in result['topics'].items():
+        assert entry['count'] == len(ours[topic]), topic
+        assert (entry['messageEncoding'], entry['schemaEncoding']) == ('cdr', 'ros2msg')
+        assert entry['schemaName'] == infos[topic].type
+        for item, data in zip(entry['first'], ours[topic]):
+            assert item['hex'] == data.hex(), topic
+            _same_values(item['decoded'], deserialize_message(
+                data, message_class(infos[topic].type)), topic)
