@@ -19,6 +19,7 @@
 //   services           [{name, request}]: call each advertised service (CDR request)
 //   get_parameters     names (empty list: all)
 //   set_parameters     [{name, value}]
+//   subscribe_parameters  names whose changes are collected in `parameterUpdates`
 //   stall_after_s      stop reading the socket after this many seconds (a slow client)
 //   stall_seconds      how long it stops reading (default: until the end)
 //   record_all         topics of which every message is recorded: bytes as hex and the
@@ -40,7 +41,7 @@ const plan = JSON.parse(fs.readFileSync(process.argv[2], 'utf8'));
 const keep = plan.keep ?? 50;
 const result = {
   serverInfo: null, channels: [], counts: {}, messages: {}, statuses: [], services: [],
-  parameters: null, parametersAfterSet: null, published: 0, errors: [], gaps: {},
+  parameters: null, parametersAfterSet: null, parameterUpdates: [], published: 0, errors: [], gaps: {},
   receiveTimesNs: {}, all: {},
 };
 const recordAll = new Set(plan.record_all ?? []);
@@ -131,7 +132,11 @@ client.on('message', ({ subscriptionId, timestamp, data }) => {
 });
 let parameterWaiter = null;
 client.on('parameterValues', ({ parameters, id }) => {
-  if (parameterWaiter) parameterWaiter({ parameters, id });
+  if (id === undefined || id === null || id === '') {
+    result.parameterUpdates.push(...parameters);       // a subscribed parameter changed
+  } else if (parameterWaiter) {
+    parameterWaiter({ parameters, id });
+  }
 });
 const serviceAnswers = new Map();
 client.on('serviceCallResponse', (r) => { serviceAnswers.set(r.callId, { data: r.data }); });
@@ -220,6 +225,10 @@ async function run() {
   if (plan.get_parameters) {
     result.parameters = await askParameters(
       () => client.getParameters(plan.get_parameters, 'get'), 'get');
+  }
+  if (plan.subscribe_parameters) {
+    client.subscribeParameterUpdates(plan.subscribe_parameters);
+    await sleep(300);
   }
   if (plan.set_parameters) {
     result.parametersAfterSet = await askParameters(

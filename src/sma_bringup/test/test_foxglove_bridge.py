@@ -360,6 +360,8 @@ def test_switches_gate_publish_services_and_parameters_and_no_limit_is_raised(ro
     accepts (a lower current limit, never a higher one, never a read-only parameter), and
     latches the driver's e-stop; enable and reset stay unoffered without their switch, and a
     third bridge with it releases the latch."""
+    from rcl_interfaces.msg import Parameter as RosParameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
@@ -396,6 +398,7 @@ def test_switches_gate_publish_services_and_parameters_and_no_limit_is_raised(ro
     key = '/sma_driver.max_current'
     ops = ClientRun(CLIENT, {'url': f'ws://127.0.0.1:{ports["sma_foxglove_ops"]}',
                              'get_parameters': [],
+                             'subscribe_parameters': ['/sma_driver.sensing_current'],
                              'set_parameters': [{'name': key, 'value': 5.0},
                                                 {'name': '/sma_driver.robot', 'value': 'x'},
                                                 {'name': '/sma_driver.sensing_current',
@@ -417,6 +420,26 @@ def test_switches_gate_publish_services_and_parameters_and_no_limit_is_raised(ro
     assert after[key] == limit                           # the driver refused to raise it
     assert after['/sma_driver.robot'] == 'goergen_3wire'
     assert after['/sma_driver.sensing_current'] == pytest.approx(0.015)   # accepted
+    assert res['parameterUpdates'] and all(
+        (u['name'], u['value']) == ('/sma_driver.sensing_current', pytest.approx(0.015))
+        for u in res['parameterUpdates']), res['parameterUpdates']
+    # a change made by anyone else (here over ROS) reaches a subscribed client as it happens
+    watcher = ClientRun(CLIENT, {'url': f'ws://127.0.0.1:{ports["sma_foxglove_ops"]}',
+                                 'subscribe_parameters': ['/sma_driver.command_timeout'],
+                                 'seconds': 6}, ros_graph.workdir, 'watcher')
+    ros_graph.spin_for(3.0)
+    setter = node.create_client(SetParameters, '/sma_driver/set_parameters')
+    assert setter.wait_for_service(timeout_sec=10)
+    future = setter.call_async(SetParameters.Request(parameters=[RosParameter(
+        name='command_timeout', value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                     double_value=0.4))]))
+    ros_graph.spin_until(future.done, timeout=10, message='set command_timeout over ROS')
+    assert future.result().results[0].successful
+    ros_graph.spin_until(lambda: watcher.proc.poll() is not None, timeout=60,
+                         message='the parameter watcher')
+    updates = watcher.result(timeout=10)['parameterUpdates']
+    assert [(u['name'], u['value']) for u in updates] == [
+        ('/sma_driver.command_timeout', pytest.approx(0.4))], updates
     texts = ' | '.join(s['message'] for s in res['statuses'])
     assert 'refused by /sma_driver: /sma_driver.max_current' in texts
     assert '/sma_driver.robot is read-only' in texts

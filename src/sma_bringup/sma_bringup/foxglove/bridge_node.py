@@ -23,6 +23,7 @@ import foxglove
 from foxglove import Channel, Parameter, ParameterType, Schema
 from foxglove.websocket import Capability, MessageSchema, Service, ServiceSchema, StatusLevel
 from rcl_interfaces.msg import Parameter as RosParameter
+from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.msg import ParameterType as RosType
 from rcl_interfaces.msg import ParameterValue as RosValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
@@ -152,6 +153,12 @@ class FoxgloveBridge(Node):
         self._param_clients = self._make_parameter_clients() if cfg.allow_parameter_read \
             else {}
         self._read_only: dict[str, bool] = {}
+        if cfg.allow_parameter_read:
+            # parameter changes reach subscribed clients as they happen (the SDK sends each
+            # value only to the clients that subscribed to its name)
+            self.create_subscription(ParameterEvent, '/parameter_events',
+                                     self._on_parameter_event,
+                                     QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.server = foxglove.start_server(
             name=f'{NODE_NAME} {self.get_fully_qualified_name()}', host=cfg.host,
             port=cfg.port, capabilities=[_CAPABILITY[c] for c in capabilities(cfg)],
@@ -443,6 +450,14 @@ class FoxgloveBridge(Node):
             self.get_logger().info(f'client sets {param.name} = {param.get_value()!r}: '
                                    f'{"done" if outcome.successful else outcome.reason}')
         return self.get_parameters_for_client(keys)
+
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        if event.node not in self._param_clients:
+            return
+        changed = [_to_foxglove(parameter_key(event.node, p.name), p.value)
+                   for p in list(event.new_parameters) + list(event.changed_parameters)]
+        if changed:
+            self.server.publish_parameter_values(changed)
 
     def _describe(self, node: str, name: str) -> None:
         described = self._call(self._param_clients[node]['describe'],
