@@ -35,14 +35,15 @@ const fs = require('fs');
 const WebSocket = require('ws');
 const { FoxgloveClient } = require('@foxglove/ws-protocol');
 const { parse } = require('@foxglove/rosmsg');
+const { plain } = require('./plain');
 const { MessageReader, MessageWriter } = require('@foxglove/rosmsg2-serialization');
 
 const plan = JSON.parse(fs.readFileSync(process.argv[2], 'utf8'));
 const keep = plan.keep ?? 50;
 const result = {
   serverInfo: null, channels: [], counts: {}, messages: {}, statuses: [], services: [],
-  parameters: null, parametersAfterSet: null, parameterUpdates: [], published: 0, errors: [], gaps: {},
-  receiveTimesNs: {}, all: {},
+  parameters: null, parametersAfterSet: null, parameterUpdates: [], published: 0, errors: [],
+  all: {},
 };
 const recordAll = new Set(plan.record_all ?? []);
 const channelsById = new Map();
@@ -50,20 +51,6 @@ const channelsByTopic = new Map();
 const readers = new Map();
 const servicesByName = new Map();
 const waiters = [];
-
-function plain(value) {
-  // typed arrays and NaN/Infinity as JSON can carry them (NaN -> "NaN")
-  if (ArrayBuffer.isView(value)) return Array.from(value, plain);
-  if (Array.isArray(value)) return value.map(plain);
-  if (typeof value === 'number' && !Number.isFinite(value)) return String(value);
-  if (typeof value === 'bigint') return value.toString();
-  if (value && typeof value === 'object') {
-    const out = {};
-    for (const [k, v] of Object.entries(value)) out[k] = plain(v);
-    return out;
-  }
-  return value;
-}
 
 function finish(code) {
   const text = JSON.stringify(result) + '\n';
@@ -107,7 +94,7 @@ client.on('advertiseServices', (services) => {
   for (const s of services) servicesByName.set(s.name, s);
 });
 const subscriptions = new Map();
-client.on('message', ({ subscriptionId, timestamp, data }) => {
+client.on('message', ({ subscriptionId, data }) => {
   const topic = subscriptions.get(subscriptionId);
   if (topic === undefined) return;
   result.counts[topic] = (result.counts[topic] ?? 0) + 1;
@@ -118,8 +105,6 @@ client.on('message', ({ subscriptionId, timestamp, data }) => {
     all.arrivalMs.push(performance.timeOrigin + performance.now());
   }
   const kept = result.messages[topic] ?? (result.messages[topic] = []);
-  const times = result.receiveTimesNs[topic] ?? (result.receiveTimesNs[topic] = []);
-  if (times.length < 100000) times.push(String(timestamp));
   if (kept.length < keep) {
     let decoded = null;
     try {

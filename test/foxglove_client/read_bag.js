@@ -14,6 +14,7 @@
 const fs = require('fs');
 const { McapStreamReader } = require('@mcap/core');
 const { parse } = require('@foxglove/rosmsg');
+const { plain } = require('./plain');
 const { MessageReader } = require('@foxglove/rosmsg2-serialization');
 const zstd = require('@foxglove/wasm-zstd');
 const lz4 = require('@foxglove/wasm-lz4');
@@ -25,18 +26,6 @@ const readers = new Map();
 const topics = {};
 const errors = [];
 
-function plain(value) {
-  if (ArrayBuffer.isView(value)) return Array.from(value, plain);
-  if (Array.isArray(value)) return value.map(plain);
-  if (typeof value === 'number' && !Number.isFinite(value)) return String(value);
-  if (typeof value === 'bigint') return value.toString();
-  if (value && typeof value === 'object') {
-    const out = {};
-    for (const [k, v] of Object.entries(value)) out[k] = plain(v);
-    return out;
-  }
-  return value;
-}
 
 async function main() {
   await Promise.all([zstd.isLoaded, lz4.isLoaded]);
