@@ -9,7 +9,8 @@
 //   subprotocol        offered WebSocket subprotocol (default foxglove.sdk.v1, what
 //                      foxglove-sdk's server accepts; the app offers it too)
 //   subscribe          topics to subscribe to once advertised
-//   wait_for_channels  topics whose advertisement is awaited before anything else
+//   wait_for_channels  topics whose advertisement is awaited before anything else (the
+//                      subscribed topics are awaited too)
 //   seconds            how long to collect after subscribing [s]
 //   keep               messages kept per topic (bytes as hex and decoded), default 50
 //   publish            {topic, schemaName, message, count, interval_ms} or a list of them, in
@@ -146,7 +147,7 @@ function askParameters(send, id) {
 
 async function run() {
   await until(() => result.serverInfo !== null, 20000, 'serverInfo');
-  for (const topic of plan.wait_for_channels ?? plan.subscribe ?? []) {
+  for (const topic of new Set([...(plan.wait_for_channels ?? []), ...(plan.subscribe ?? [])])) {
     await until(() => channelsByTopic.has(topic), 30000, `the channel ${topic}`);
   }
   for (const topic of plan.subscribe ?? []) {

@@ -302,7 +302,7 @@ def test_client_receives_the_graphs_cdr_bytes_and_its_setpoint_moves_the_robot(r
                          message='every display topic from the graph')
     kappa = 2.0                                     # 1/m: 11.5 deg central angle on 100 mm
     plan = {'url': f'ws://127.0.0.1:{ports["sma_foxglove"]}', 'subscribe': sorted(full),
-            'seconds': 6, 'keep': 30,
+            'wait_for_channels': [f'{ns}/current_command'], 'seconds': 6, 'keep': 30,
             'publish': [
                 # the currents themselves are not a client's to command: refused
                 {'topic': f'{ns}/current_command', 'schemaName': 'std_msgs/msg/Float64MultiArray',

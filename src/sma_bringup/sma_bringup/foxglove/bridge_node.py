@@ -69,6 +69,7 @@ class Forwarder:
         self._routes: dict[Any, Callable[[bytes, int], None]] = {}
         self._retired: list[Any] = []
         self._version = 0
+        self._changed = threading.Event()
         self._stop = threading.Event()
         self.forwarded = 0
         self._thread = threading.Thread(target=self._run, name='foxglove-forward', daemon=True)
@@ -81,6 +82,7 @@ class Forwarder:
             self._routes = dict(routes)
             self._retired += retired
             self._version += 1
+        self._changed.set()
 
     def _run(self) -> None:
         version = -1
@@ -88,14 +90,15 @@ class Forwarder:
         wait_set: RawWaitSet | None = None
         while not self._stop.is_set():
             if self._version != version:
+                self._changed.clear()
                 with self._lock:
                     version, routes, retired = self._version, self._routes, self._retired
                     self._retired = []
                 wait_set = RawWaitSet(self._context, list(routes)) if routes else None
                 for sub in retired:
                     sub.destroy()
-            if wait_set is None:
-                self._stop.wait(WAIT_TIMEOUT)
+            if wait_set is None:                 # nothing forwarded: sleep until a change
+                self._changed.wait(1.0)
                 continue
             for sub in wait_set.wait(WAIT_TIMEOUT):
                 log = routes[sub]
@@ -110,6 +113,7 @@ class Forwarder:
     def close(self) -> None:
         """Stop the thread and destroy every subscription it held."""
         self._stop.set()
+        self._changed.set()
         self._thread.join(timeout=5.0)
         with self._lock:
             subs = list(self._routes) + self._retired
@@ -470,6 +474,9 @@ class FoxgloveBridge(Node):
         """Stop the server (clients see it close) and the forwarding thread, then the node."""
         self.server.stop()
         self._forwarder.close()
+        self.get_logger().info(f'stopped: {self._forwarder.forwarded} messages forwarded, '
+                               f'{self.forwarded_publish} client messages published, '
+                               f'{self.refused_publish} refused')
         super().destroy_node()
 
 
