@@ -176,7 +176,8 @@ class FoxgloveBridge(Node):
         if exposure_warning(cfg):
             self.get_logger().warning(exposure_warning(cfg))
         self.get_logger().info(f'serving on {self.url} (capabilities: {", ".join(caps)}); '
-                               f'open it in Foxglove: Open connection > Foxglove WebSocket')
+                               f'open it in Foxglove: Open connection > Foxglove WebSocket, or '
+                               f'in the web app: {self.server.app_url()}')
 
     # parameters ----------------------------------------------------------------------------
     def _declare_parameters(self) -> BridgeConfig:
