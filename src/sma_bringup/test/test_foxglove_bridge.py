@@ -166,6 +166,21 @@ def test_shipped_layout_shows_only_topics_the_bridge_forwards_with_fields_they_h
                 assert name in msg.get_fields_and_field_types(), (panel_id, value)
     assert {'/markers', '/tip_pose', '/sections', '/wire_states',
             '/sma_controller/state'} <= seen
+    # the indices are the publishers' layouts: sections (kappa, phi, length) per section, the
+    # controller's state (STATE_FIELDS per wire)
+    from sma_control.controller_node import STATE_FIELDS
+    for config in layout['configById'].values():
+        for series in config.get('paths', []):
+            match = re.fullmatch(r'(/[\w/]+)\.(\w+)\[(\d+)\]', series['value'])
+            assert match, series['value']
+            topic, index = match.group(1), int(match.group(3))
+            if topic in ('/sections', '/sim/sections', '/setpoint/sections'):
+                assert index % 3 == 0 and 'kappa' in series['label'], series
+            if topic == '/sma_controller/state':
+                field = STATE_FIELDS[index % len(STATE_FIELDS)]
+                assert {'setpoint': 'setpoint', 'measurement': 'measured',
+                        'mode': 'mode'}[field] in series['label'], (series, field)
+                assert f'wire {index // len(STATE_FIELDS) + 1} ' in series['label'], series
     assert layout['configById']['3D!sma_robot']['followTf'] == 'base_link'
 
 
