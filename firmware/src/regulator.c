@@ -1,0 +1,101 @@
+/* Per-channel current regulator: see regulator.h. */
+#include "regulator.h"
+
+#include "proto.h"
+
+void regulator_init(regulator_t *r, uint16_t ki, uint16_t limit)
+{
+    r->setpoint = 0;
+    r->ki = ki;
+    /* an eighth above the limit plus 5 mA of measurement noise */
+    uint32_t trip = (uint32_t)limit + limit / 8u + 50u;
+    r->trip = trip > 0xFFFFu ? 0xFFFFu : (uint16_t)trip;
+    r->duty = 0;
+    r->current_f = 0;
+    r->voltage_f = 0;
+    r->open = 0;
+    r->trips = 0;
+}
+
+void regulator_set(regulator_t *r, uint16_t setpoint)
+{
+    if (setpoint != r->setpoint)
+        r->trips = 0;
+    r->setpoint = setpoint;
+    if (setpoint == 0) {
+        r->duty = 0;
+        r->open = 0;
+    }
+}
+
+uint8_t regulator_current(regulator_t *r, uint16_t current)
+{
+    uint32_t scaled = (uint32_t)current << REG_FRACTION_BITS;
+    if (scaled >= r->current_f)
+        r->current_f += (scaled - r->current_f) >> REG_FILTER_SHIFT;
+    else
+        r->current_f -= (r->current_f - scaled) >> REG_FILTER_SHIFT;
+    if (r->setpoint == 0) {
+        r->duty = 0;
+        return 0;
+    }
+    if (current > r->trip) {
+        r->duty = 0;
+        if (r->trips < 255)
+            r->trips++;
+        return 0;
+    }
+    int32_t err = (int32_t)r->setpoint - (int32_t)current;
+    int32_t duty = r->duty + err * (int32_t)r->ki;
+    if (duty < 0)
+        duty = 0;
+    if (duty > REG_DUTY_FULL)
+        duty = REG_DUTY_FULL;
+    r->duty = duty;
+    if (duty == REG_DUTY_FULL && (uint32_t)current * 10u < r->setpoint)
+        r->open = 1;
+    else if ((uint32_t)current * 10u >= r->setpoint)
+        r->open = 0;
+    return (uint8_t)((uint32_t)duty >> 16);
+}
+
+void regulator_voltage(regulator_t *r, uint16_t voltage)
+{
+    uint32_t scaled = (uint32_t)voltage << REG_FRACTION_BITS;
+    if (scaled >= r->voltage_f)
+        r->voltage_f += (scaled - r->voltage_f) >> REG_VOLTAGE_SHIFT;
+    else
+        r->voltage_f -= (r->voltage_f - scaled) >> REG_VOLTAGE_SHIFT;
+}
+
+static uint16_t rounded(uint32_t fixed)
+{
+    uint32_t v = (fixed + (1u << (REG_FRACTION_BITS - 1))) >> REG_FRACTION_BITS;
+    return v > 0xFFFEu ? 0xFFFEu : (uint16_t)v;
+}
+
+uint16_t regulator_mean_current(const regulator_t *r)
+{
+    return rounded(r->current_f);
+}
+
+uint16_t regulator_mean_voltage(const regulator_t *r)
+{
+    return rounded(r->voltage_f);
+}
+
+uint32_t regulator_resistance(const regulator_t *r)
+{
+    if (r->current_f < ((uint32_t)REG_SENSE_MIN_UNITS << REG_FRACTION_BITS))
+        return PROTO_RESISTANCE_INVALID;
+    /* V/I: mV / 0.1 mA = 10 ohm = 1e7 micro-ohm; both carry the same fractional bits */
+    float ohm_e7 = (float)r->voltage_f / (float)r->current_f * 1.0e7f;
+    if (!(ohm_e7 < 4294967294.0f))
+        return PROTO_RESISTANCE_INVALID - 1u;
+    return (uint32_t)(ohm_e7 + 0.5f);
+}
+
+uint16_t adc_to_units(uint16_t counts, uint16_t full_scale)
+{
+    return (uint16_t)(((uint32_t)counts * full_scale + 512u) >> 10);
+}
