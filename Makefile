@@ -35,6 +35,18 @@ install/.built: $(VENV)/.installed $(SOURCES)
 	@source $(VENV)/bin/activate && colcon list --base-paths src | grep -v 'ros.ament_python' && { echo "a package is not built as ament_python (check its package.xml)"; exit 1; } || true
 	touch $@
 
+# Reference firmware (firmware/README.md): the AVR toolchain and simavr from Debian when they are
+# missing (as root, as CI runs), then the images, host unit tests and simavr harness in
+# firmware/build/ (the firmware tests of `make test` run them).
+FIRMWARE_DEBS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libsimavrparts1
+.PHONY: firmware
+setup: firmware
+firmware:
+	@if ! command -v avr-gcc >/dev/null || ! test -f /usr/include/simavr/sim_avr.h; then \
+		if [ "$$(id -u)" != 0 ]; then echo "firmware: install $(FIRMWARE_DEBS) (apt-get, as root)"; exit 1; fi; \
+		apt-get update -qq && apt-get install -y -qq --no-install-recommends $(FIRMWARE_DEBS) >/dev/null; fi
+	$(MAKE) -C firmware --no-print-directory
+
 demo: setup
 	$(ACTIVATE) && ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} python -m sma_bringup.demo --robot $(ROBOT) --output demo_output
 

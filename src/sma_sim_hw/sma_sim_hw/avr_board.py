@@ -70,6 +70,19 @@ class Wiring:
     ki: tuple[int, ...]
 
 
+def firmware_dir() -> Path:
+    """The workspace's ``firmware/`` (``SMA_FIRMWARE_DIR`` overrides it)."""
+    env = os.environ.get('SMA_FIRMWARE_DIR')
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[3] / 'firmware'
+
+
+def image_path(mcu: str) -> Path:
+    """The built image for ``mcu`` ('atmega2560' or 'atmega328p') in ``firmware/build/``."""
+    return firmware_dir() / 'build' / f"board-{mcu.replace('atmega', '')}.elf"
+
+
 def _smallest(options: Sequence[float], at_least: float) -> float:
     for value in options:
         if value >= at_least:

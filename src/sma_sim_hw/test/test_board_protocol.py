@@ -5,10 +5,76 @@ from __future__ import annotations
 import math
 import random
 import struct
+from pathlib import Path
 
 import pytest
 
 from sma_sim_hw import board_protocol as bp
+from sma_sim_hw.virtual_board import BoardCore
+
+# The protocol's test vectors, shared with the firmware's host unit tests
+# (firmware/test/test_firmware.c); written by firmware/test/make_vectors.py.
+VECTORS = Path(__file__).with_name('vectors')
+
+
+def _vectors(name: str, kind: str) -> list[list[str]]:
+    """The fields of the ``kind`` lines of vector file ``name`` ('-' is empty hex)."""
+    rows = []
+    for line in (VECTORS / name).read_text().splitlines():
+        fields = line.split()
+        if fields and fields[0] == kind:
+            rows.append(fields[1:])
+    return rows
+
+
+def _unhex(text: str) -> bytes:
+    return b'' if text == '-' else bytes.fromhex(text)
+
+
+def test_codec_vectors_crc_cobs_and_frames() -> None:
+    crcs = _vectors('codec.txt', 'crc')
+    assert [bp.crc16(_unhex(d)) for d, _ in crcs] == [int(c, 16) for _, c in crcs]
+    assert ['313233343536373839', '29b1'] in crcs            # the catalogued check value
+    for raw, enc in _vectors('codec.txt', 'cobs'):
+        assert bp.cobs_encode(_unhex(raw)) == _unhex(enc)
+        assert bp.cobs_decode(_unhex(enc)) == _unhex(raw)
+    frames = _vectors('codec.txt', 'frame')
+    assert len(frames) >= 7
+    for msg_type, seq, body, wire in frames:
+        assert bp.encode_frame(int(msg_type, 16), int(seq), _unhex(body)) == _unhex(wire)
+        (item,) = bp.FrameParser().feed(_unhex(wire))
+        assert (item.type, item.seq, item.body) == (int(msg_type, 16), int(seq), _unhex(body))
+
+
+class _QuietWires:
+    """Wires that carry no current and cannot be sensed (the session needs no physics)."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.time = 0.0
+
+    def step(self, currents, dt: float) -> None:
+        self.time += dt
+
+    def measure(self):
+        nan = [math.nan] * self.n
+        return type('M', (), {'current': [0.0] * self.n, 'voltage': nan, 'resistance': nan})
+
+
+def test_board_session_vectors_replay_byte_for_byte_on_the_emulator() -> None:
+    """Every request of version 1, the errors, handshake and watchdog: the emulator's replies
+    are the recorded ones (the firmware's host tests replay the same file)."""
+    (board,) = _vectors('board_session.txt', 'board')
+    n, watchdog, adc_bits, firmware, limits = board
+    core = BoardCore(_QuietWires(int(n)), [int(u) * bp.CURRENT_LSB for u in limits.split(',')],
+                     watchdog_ms=int(watchdog), adc_bits=int(adc_bits), firmware=firmware)
+    steps = _vectors('board_session.txt', 'at')
+    assert len(steps) >= 40
+    for t_us, request, reply in steps:
+        now = int(t_us) * 1e-6
+        core.advance(now)
+        assert b''.join(core.receive(_unhex(request), now)) == _unhex(reply), t_us
+    assert core.counters['watchdog_trips'] == 2 and core.counters['duplicates'] == 2
 
 
 def test_crc16_is_ccitt_false_check_value() -> None:
@@ -33,20 +99,6 @@ def test_crc16_matches_bitwise_reference() -> None:
         assert bp.crc16(data) == reference(data)
 
 
-@pytest.mark.parametrize('raw, encoded', [
-    (b'\x00', b'\x01\x01'),
-    (b'\x00\x00', b'\x01\x01\x01'),
-    (b'\x11\x22\x00\x33', b'\x03\x11\x22\x02\x33'),
-    (b'\x11\x22\x33\x44', b'\x05\x11\x22\x33\x44'),
-    (b'\x11\x00\x00\x00', b'\x02\x11\x01\x01\x01'),
-    (bytes(range(1, 255)), b'\xff' + bytes(range(1, 255)) + b'\x01'),
-], ids=['zero', 'two-zeros', 'mixed', 'no-zero', 'trailing-zeros', 'block-254'])
-def test_cobs_matches_published_examples(raw: bytes, encoded: bytes) -> None:
-    # Examples of Cheshire & Baker's COBS paper / the Wikipedia table.
-    assert bp.cobs_encode(raw) == encoded
-    assert bp.cobs_decode(encoded) == raw
-
-
 def test_cobs_round_trips_every_length_around_block_boundaries() -> None:
     rng = random.Random(2)
     for n in list(range(0, 20)) + [253, 254, 255, 256, 508, 509, 1000]:
@@ -57,12 +109,14 @@ def test_cobs_round_trips_every_length_around_block_boundaries() -> None:
         assert bp.cobs_decode(enc) == data
 
 
-def test_documented_worked_example_frame() -> None:
-    # PROTOCOL.md: SET_CURRENTS seq 7 with 0.3 A, 0 A, 0.6 A (3000, 0, 6000 units).
-    wire = bp.frame_message(bp.SetCurrents((0.3, 0.0, 0.6)), 7)
-    payload = bytes.fromhex('02 0700 0600 b80b 0000 7017')
-    assert bp.crc16(payload) == 0x9813
-    assert wire == bytes.fromhex('00 03 02 07 02 06 03 b8 0b 01 05 70 17 13 98 00')
+def test_documented_examples_are_in_the_vectors() -> None:
+    # PROTOCOL.md: SET_CURRENTS seq 7 with 0.3 A, 0 A, 0.6 A, and the COBS examples.
+    wire = '00030207020603b80b01057017139800'
+    assert ['02', '7', 'b80b00007017', wire] in _vectors('codec.txt', 'frame')
+    assert bp.frame_message(bp.SetCurrents((0.3, 0.0, 0.6)), 7) == bytes.fromhex(wire)
+    cobs = _vectors('codec.txt', 'cobs')
+    for example in (['00', '0101'], ['11220033', '0311220233'], ['11223344', '0511223344']):
+        assert example in cobs
 
 
 MESSAGES = [
