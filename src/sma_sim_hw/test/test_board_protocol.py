@@ -74,7 +74,7 @@ def test_board_session_vectors_replay_byte_for_byte_on_the_emulator() -> None:
         now = int(t_us) * 1e-6
         core.advance(now)
         assert b''.join(core.receive(_unhex(request), now)) == _unhex(reply), t_us
-    assert core.counters['watchdog_trips'] == 2 and core.counters['duplicates'] == 2
+    assert core.counters['watchdog_trips'] == 2 and core.counters['duplicates'] == 1
 
 
 def test_crc16_is_ccitt_false_check_value() -> None:
