@@ -13,6 +13,8 @@ void regulator_init(regulator_t *r, uint16_t ki, uint16_t limit)
     r->duty = 0;
     r->current_f = 0;
     r->voltage_f = 0;
+    r->current_v = 0;
+    r->current_raw = 0;
     r->open = 0;
     r->trips = 0;
 }
@@ -28,13 +30,19 @@ void regulator_set(regulator_t *r, uint16_t setpoint)
     }
 }
 
+static void filter(uint32_t *state, uint16_t value, uint8_t shift)
+{
+    uint32_t scaled = (uint32_t)value << REG_FRACTION_BITS;
+    if (scaled >= *state)
+        *state += (scaled - *state) >> shift;
+    else
+        *state -= (*state - scaled) >> shift;
+}
+
 uint8_t regulator_current(regulator_t *r, uint16_t current)
 {
-    uint32_t scaled = (uint32_t)current << REG_FRACTION_BITS;
-    if (scaled >= r->current_f)
-        r->current_f += (scaled - r->current_f) >> REG_FILTER_SHIFT;
-    else
-        r->current_f -= (r->current_f - scaled) >> REG_FILTER_SHIFT;
+    filter(&r->current_f, current, REG_FILTER_SHIFT);
+    r->current_raw = current;
     if (r->setpoint == 0) {
         r->duty = 0;
         return 0;
@@ -61,11 +69,8 @@ uint8_t regulator_current(regulator_t *r, uint16_t current)
 
 void regulator_voltage(regulator_t *r, uint16_t voltage)
 {
-    uint32_t scaled = (uint32_t)voltage << REG_FRACTION_BITS;
-    if (scaled >= r->voltage_f)
-        r->voltage_f += (scaled - r->voltage_f) >> REG_VOLTAGE_SHIFT;
-    else
-        r->voltage_f -= (r->voltage_f - scaled) >> REG_VOLTAGE_SHIFT;
+    filter(&r->voltage_f, voltage, REG_VOLTAGE_SHIFT);
+    filter(&r->current_v, r->current_raw, REG_VOLTAGE_SHIFT);
 }
 
 static uint16_t rounded(uint32_t fixed)
@@ -86,10 +91,10 @@ uint16_t regulator_mean_voltage(const regulator_t *r)
 
 uint32_t regulator_resistance(const regulator_t *r)
 {
-    if (r->current_f < ((uint32_t)REG_SENSE_MIN_UNITS << REG_FRACTION_BITS))
+    if (r->current_v < ((uint32_t)REG_SENSE_MIN_UNITS << REG_FRACTION_BITS))
         return PROTO_RESISTANCE_INVALID;
     /* V/I: mV / 0.1 mA = 10 ohm = 1e7 micro-ohm; both carry the same fractional bits */
-    float ohm_e7 = (float)r->voltage_f / (float)r->current_f * 1.0e7f;
+    float ohm_e7 = (float)r->voltage_f / (float)r->current_v * 1.0e7f;
     if (!(ohm_e7 < 4294967294.0f))
         return PROTO_RESISTANCE_INVALID - 1u;
     return (uint32_t)(ohm_e7 + 0.5f);

@@ -26,6 +26,8 @@ typedef struct {
     int32_t duty;           /* Q24, 0 .. REG_DUTY_FULL */
     uint32_t current_f;     /* filtered current, 0.1 mA << REG_FRACTION_BITS */
     uint32_t voltage_f;     /* filtered voltage, mV << REG_FRACTION_BITS */
+    uint32_t current_v;     /* the current at the voltage conversions, filtered like them */
+    uint16_t current_raw;   /* the last current conversion, 0.1 mA */
     uint8_t open;           /* full duty and under a tenth of the setpoint */
     uint8_t trips;          /* over-current cuts since the last setpoint change (saturating) */
 } regulator_t;
@@ -35,7 +37,8 @@ void regulator_init(regulator_t *r, uint16_t ki, uint16_t limit);
 void regulator_set(regulator_t *r, uint16_t setpoint);
 /* One current conversion (0.1 mA); returns the new duty as 0 .. 255 PWM counts of 256. */
 uint8_t regulator_current(regulator_t *r, uint16_t current);
-/* One voltage conversion (mV). */
+/* One voltage conversion (mV); the resistance pairs it with the channel's last current
+ * conversion, both through the same filter, so V/I stays right while the current moves. */
 void regulator_voltage(regulator_t *r, uint16_t voltage);
 /* Filtered values rounded to protocol units, and V/I in micro-ohm (or invalid). */
 uint16_t regulator_mean_current(const regulator_t *r);

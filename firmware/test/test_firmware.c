@@ -292,7 +292,7 @@ static void test_regulator(void)
     for (int k = 0; k < 40; k++)
         regulator_voltage(&r, 1680);
     uint32_t micro = regulator_resistance(&r);
-    CHECK(fabs(micro * 1e-6 - 1.68 / (regulator_mean_current(&r) * 1e-4)) < 1e-3,
+    CHECK(fabs(micro * 1e-6 - 1.68 / (r.current_raw * 1e-4)) < 2e-3,
           "resistance %u micro-ohm", (unsigned)micro);
     /* setpoint 0: no duty at all, at once */
     regulator_set(&r, 0);
@@ -311,8 +311,10 @@ static void test_regulator(void)
     CHECK(r.open == 0, "open after the current came back");
     /* no sensing below 5 mA */
     regulator_init(&r, ki, 6000);
-    for (int k = 0; k < 100; k++)
+    for (int k = 0; k < 100; k++) {
         regulator_current(&r, 40);
+        regulator_voltage(&r, 200);
+    }
     CHECK(regulator_resistance(&r) == PROTO_RESISTANCE_INVALID, "resistance at 4 mA");
     CHECK(adc_to_units(1023, 10000) == 9990 && adc_to_units(512, 10000) == 5000
           && adc_to_units(0, 10000) == 0, "adc_to_units");

@@ -1,4 +1,11 @@
-"""SerialBackend against the real board emulator process on a real pty, with RobotSim physics."""
+"""SerialBackend against a real board process on a real pty, with RobotSim physics.
+
+The board is the Python emulator (``sma_sim_hw.virtual_board``) or, for the tests marked
+``BOTH_BOARDS``, also the firmware image running in simavr (``sma_sim_hw.avr_board``: the
+328P image for goergen_3wire, the 2560 image for larger robots). The image measures with the
+AVR's 10-bit ADC behind its analog front end and regulates its current itself, so its
+tolerances are its own (``Kind``).
+"""
 
 from __future__ import annotations
 
@@ -14,6 +21,7 @@ import numpy as np
 import pytest
 from sma_kinematics.robot_description import load_robot
 from sma_sim_hw import board_protocol as bp
+from sma_sim_hw.avr_board import image_path
 from sma_sim_hw.robot_sim import RobotSim
 
 from sma_driver.backends.base import Backend, HealthLevel, Sample
@@ -24,15 +32,62 @@ GOERGEN = load_robot('goergen_3wire')
 pytestmark = pytest.mark.timeout(60)
 
 
-class Board:
-    """``python -m sma_sim_hw.virtual_board`` as a process, ended when the test ends."""
+class Kind:
+    """What a test may expect of one kind of board."""
 
-    def __init__(self, link: Path, *args: str):
+    def __init__(self, name: str, firmware: str, adc_bits: int, current_atol: float,
+                 r_median: float, r_p95: float):
+        self.name = name
+        self.firmware = firmware            # firmware id in the handshake
+        self.adc_bits = adc_bits
+        self.current_atol = current_atol    # A, a regulated current against its command
+        self.r_median = r_median            # Ω, resistance against the physics: median error
+        self.r_p95 = r_p95                  # Ω, and 95th percentile
+
+
+KINDS = {
+    # ADC step 0.25 mA + 3 sigma of noise (0.1 mA) + protocol LSB; 2 mV over 0.5 A is 6 mΩ
+    'emulator': Kind('emulator', 'fw-under-test', 12, 1e-3, 0.01, 0.03),
+    # 10-bit ADC: ~1 mA and ~10 mV a step (0.5 LSB noise, filtered); the wire resistance
+    # reaches the board one 1 ms physics step late
+    'image': Kind('image', 'sma-avr328p-1.0', 10, 2e-3, 0.03, 0.06),
+}
+BOTH_BOARDS = pytest.mark.parametrize('board_kind', list(KINDS), indirect=True)
+
+
+def _image_args(args: tuple[str, ...]) -> list[str]:
+    """The image board's command line for emulator-style arguments (robot, seed, limits)."""
+    robot = args[args.index('--robot') + 1] if '--robot' in args else 'goergen_3wire'
+    mcu = 'atmega328p' if len(load_robot(robot).wires) <= 3 else 'atmega2560'
+    image = image_path(mcu)
+    if not image.is_file():
+        pytest.skip(f'firmware image {image} not built (make firmware)')
+    out = ['--firmware', str(image)]
+    skip = False
+    for i, a in enumerate(args):          # the emulator's firmware id has no image meaning
+        if skip:
+            skip = False
+            continue
+        if a == '--firmware':
+            skip = True
+            continue
+        out.append(a)
+    return out
+
+
+class Board:
+    """A board process (``kind`` 'emulator' or 'image'), ended when the test ends."""
+
+    def __init__(self, link: Path, *args: str, kind: str = 'emulator'):
         self.link = link
+        self.kind = KINDS[kind]
+        if kind == 'emulator':
+            cmd = ['-m', 'sma_sim_hw.virtual_board', '--link', str(link), *args]
+        else:
+            cmd = ['-m', 'sma_sim_hw.avr_board', '--link', str(link), *_image_args(args)]
         self.proc = subprocess.Popen(
-            [sys.executable, '-m', 'sma_sim_hw.virtual_board', '--link', str(link), *args],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            start_new_session=True)
+            [sys.executable, *cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+            text=True, start_new_session=True)
         line = self.proc.stdout.readline()
         assert 'listening on' in line, line + self.proc.stdout.read()
 
@@ -52,11 +107,17 @@ class Board:
 
 
 @pytest.fixture
-def board_factory(tmp_path: Path) -> Iterator:
+def board_kind(request: pytest.FixtureRequest) -> str:
+    """'emulator', unless a test is parametrised over ``BOTH_BOARDS``."""
+    return getattr(request, 'param', 'emulator')
+
+
+@pytest.fixture
+def board_factory(tmp_path: Path, board_kind: str) -> Iterator:
     boards: list[Board] = []
 
     def start(*args: str) -> Board:
-        board = Board(tmp_path / f'board{len(boards)}', *args)
+        board = Board(tmp_path / f'board{len(boards)}', *args, kind=board_kind)
         boards.append(board)
         return board
 
@@ -99,6 +160,7 @@ def _advance(sim: RobotSim, t: float, until: float, currents: np.ndarray) -> flo
     return t
 
 
+@BOTH_BOARDS
 def test_backend_satisfies_the_protocol_and_handshakes(board_factory) -> None:
     board = board_factory('--robot', 'goergen_3wire', '--firmware', 'fw-under-test')
     backend = SerialBackend(GOERGEN, str(board.link))
@@ -106,11 +168,11 @@ def test_backend_satisfies_the_protocol_and_handshakes(board_factory) -> None:
     backend.open()
     try:
         caps = backend.capabilities
-        assert caps.firmware == 'fw-under-test' and caps.version == bp.PROTOCOL_VERSION
-        assert caps.limits == (0.6, 0.6, 0.6) and caps.adc_bits == 12
+        assert caps.firmware == board.kind.firmware and caps.version == bp.PROTOCOL_VERSION
+        assert caps.limits == (0.6, 0.6, 0.6) and caps.adc_bits == board.kind.adc_bits
         assert caps.watchdog_ms == backend.watchdog_ms
         s = backend.sample()
-        np.testing.assert_array_equal(s.current, 0.0)
+        np.testing.assert_allclose(s.current, 0.0, atol=board.kind.current_atol)
         assert np.isnan(s.resistance).all() and s.hardware_time > 0.0
         assert backend.health().level == HealthLevel.OK
     finally:
@@ -119,6 +181,7 @@ def test_backend_satisfies_the_protocol_and_handshakes(board_factory) -> None:
     assert backend.health().level == HealthLevel.ERROR
 
 
+@BOTH_BOARDS
 def test_board_with_other_channel_count_is_refused(board_factory) -> None:
     board = board_factory('--robot', 'fish_3segment')
     backend = SerialBackend(GOERGEN, str(board.link))
@@ -128,6 +191,7 @@ def test_board_with_other_channel_count_is_refused(board_factory) -> None:
     assert backend.health().level == HealthLevel.ERROR
 
 
+@BOTH_BOARDS
 def test_board_with_other_current_limit_is_refused(board_factory) -> None:
     board = board_factory('--robot', 'goergen_3wire', '--current-limit', '1.0')
     with pytest.raises(BoardMismatch, match=r"channel 0 \('w1'\) limit 1.0 A differs from "
@@ -145,6 +209,7 @@ def test_missing_port_fails_fast_with_backend_error(tmp_path: Path) -> None:
         backend.sample()
 
 
+@BOTH_BOARDS
 @pytest.mark.parametrize('bad, match', [
     (np.array([0.1, 0.2]), 'expected 3 currents'),
     (np.array([0.1, np.nan, 0.0]), 'finite'),
@@ -159,11 +224,12 @@ def test_bad_commands_are_rejected_before_the_wire(board_factory, bad, match) ->
         with pytest.raises(CommandRejected, match=match):
             backend.set_currents(bad)
         s = _hold(backend, 0.05)[-1]
-        assert s.current[0] == pytest.approx(0.2, abs=1e-3)     # previous command stands
+        assert s.current[0] == pytest.approx(0.2, abs=board.kind.current_atol)  # it stands
     finally:
         backend.close()
 
 
+@BOTH_BOARDS
 def test_commanded_current_is_measured_and_resistance_follows_the_physics(board_factory):
     board = board_factory('--robot', 'goergen_3wire', '--seed', '4')
     backend = SerialBackend(GOERGEN, str(board.link))
@@ -180,9 +246,12 @@ def test_commanded_current_is_measured_and_resistance_follows_the_physics(board_
     t = _advance(ref, 0.0, t_cmd, np.zeros(3))
     settled = [s for s in samples if s.hardware_time > t_cmd + 0.01]
     currents = np.array([s.current for s in settled])
-    # Current: 0.5 A within the sim's ADC step (0.25 mA) + 3 sigma of its noise (0.1 mA).
-    np.testing.assert_allclose(currents[:, 0], 0.5, atol=0.25e-3 + 0.3e-3 + bp.CURRENT_LSB)
-    np.testing.assert_allclose(currents[:, 1:], 0.0, atol=0.25e-3 + 0.3e-3 + bp.CURRENT_LSB)
+    # Current: 0.5 A within the board's measurement tolerance, 50 ms after the command (the
+    # image's regulator and filter settle in about 30 ms).
+    atol = board.kind.current_atol
+    settled_i = currents[[s.hardware_time > t_cmd + 0.05 for s in settled]]
+    np.testing.assert_allclose(settled_i[:, 0], 0.5, atol=atol)
+    np.testing.assert_allclose(currents[:, 1:], 0.0, atol=atol)
     assert np.isnan(np.array([s.resistance[1:] for s in settled])).all()
     # Resistance: compare with the reference at the same board times (1 ms physics step).
     r_ref = []
@@ -192,46 +261,52 @@ def test_commanded_current_is_measured_and_resistance_follows_the_physics(board_
     r_meas = np.array([s.resistance[0] for s in settled])
     r_ref = np.array(r_ref)
     assert abs(r_ref[-1] - r_ref[0]) > 0.05                # the wire transforms in this run
-    # 2 mV voltage LSB + noise over 0.5 A is 6 mΩ; 1 ms timing slack near the transformation.
+    # The board's measurement tolerance; 1 ms timing slack near the transformation.
     err = np.abs(r_meas - r_ref)
-    assert np.median(err) < 0.01 and np.percentile(err, 95) < 0.03, err.max()
-    assert np.sign(r_meas[-1] - r_meas[0]) == np.sign(r_ref[-1] - r_ref[0])
-    assert r_meas[-1] - r_meas[0] == pytest.approx(r_ref[-1] - r_ref[0], abs=0.02)
+    assert np.median(err) < board.kind.r_median, np.median(err)
+    assert np.percentile(err, 95) < board.kind.r_p95, np.percentile(err, 95)
+    # The change over the run, from the first reading after the current settled (50 ms).
+    i0 = next(i for i, s in enumerate(settled) if s.hardware_time > t_cmd + 0.05)
+    assert np.sign(r_meas[-1] - r_meas[i0]) == np.sign(r_ref[-1] - r_ref[i0])
+    assert r_meas[-1] - r_meas[i0] == pytest.approx(r_ref[-1] - r_ref[i0], abs=0.02)
     assert 1.0 < r_meas.min() and r_meas.max() < 20.0         # a 150 µm, 100 mm NiTi wire
 
 
+@BOTH_BOARDS
 def test_board_watchdog_zeroes_currents_when_the_host_goes_silent_and_sample_restores(
         board_factory) -> None:
     board = board_factory()
     backend = SerialBackend(GOERGEN, str(board.link), watchdog_ms=100)
     backend.open()
     try:
+        atol = board.kind.current_atol
         backend.set_currents(np.array([0.3, 0.3, 0.0]))
-        assert _hold(backend, 0.05)[-1].current[0] == pytest.approx(0.3, abs=1e-3)
+        assert _hold(backend, 0.05)[-1].current[0] == pytest.approx(0.3, abs=atol)
         time.sleep(0.4)                                   # host silent: no frames at all
         status = backend.status()
         assert bp.BoardFlags.WATCHDOG_TRIPPED in status.flags
         assert status.counters['watchdog_trips'] == 1 and status.watchdog_ms == 100
         s = backend.sample()
-        np.testing.assert_allclose(s.current, 0.0, atol=1e-3)
+        np.testing.assert_allclose(s.current, 0.0, atol=atol)
         # The host is back: the trip is reported, and the command it still holds applied again.
         health = backend.health()
         assert health.level == HealthLevel.WARN and 'watchdog tripped 1 time' in health.message
         assert backend.counters['watchdog_trips'] == 1
         # the board's physics steps every 1 ms: the restored current shows a step later
         np.testing.assert_allclose(_hold(backend, 0.05)[-1].current, [0.3, 0.3, 0.0],
-                                   atol=1e-3)
+                                   atol=atol)
         assert bp.BoardFlags.WATCHDOG_TRIPPED not in backend.status().flags
         # While the host keeps sampling, KEEPALIVEs keep the command alive past the period.
         backend.set_currents(np.array([0.0, 0.2, 0.0]))
         samples = _hold(backend, 0.4)
-        assert samples[-1].current[1] == pytest.approx(0.2, abs=1e-3)
+        assert samples[-1].current[1] == pytest.approx(0.2, abs=atol)
         assert backend.counters['watchdog_trips'] == 1 and backend.status().counters[
             'watchdog_trips'] == 1
     finally:
         backend.close()
 
 
+@BOTH_BOARDS
 def test_over_limit_command_is_clamped_by_the_board_and_reported(board_factory) -> None:
     board = board_factory()
     description = load_robot('goergen_3wire')
@@ -240,7 +315,7 @@ def test_over_limit_command_is_clamped_by_the_board_and_reported(board_factory) 
     try:
         backend.set_currents(np.array([0.0, 0.0, 0.9]))     # beyond the 0.6 A channel limit
         s = _hold(backend, 0.05)[-1]
-        assert s.current[2] == pytest.approx(0.6, abs=1e-3)
+        assert s.current[2] == pytest.approx(0.6, abs=board.kind.current_atol)
         health = backend.health()
         assert health.level == HealthLevel.WARN and 'clamped' in health.message
         assert health.channel_levels[2] == HealthLevel.WARN
@@ -296,6 +371,7 @@ def test_link_faults_are_survived(board_factory, faults: tuple, evidence: tuple)
         assert backend.counters[counter] > 0, (counter, backend.counters)
 
 
+@BOTH_BOARDS
 def test_disconnect_raises_backend_error_then_reconnects_and_restores(board_factory):
     board = board_factory('--fault', 'disconnect:0.8:0.7')
     backend = SerialBackend(GOERGEN, str(board.link))
@@ -309,8 +385,13 @@ def test_disconnect_raises_backend_error_then_reconnects_and_restores(board_fact
             try:
                 s = backend.sample()
                 states.append('up')
-                # Either the command or zero (the board away or reset): never anything else.
-                assert s.current[0] == pytest.approx(0.25, abs=1e-3) or s.current[0] < 1e-3
+                # Either the command or zero (the board away or reset): never anything else,
+                # but the image's regulator on its way between them (never above).
+                atol = board.kind.current_atol
+                if board.kind.name == 'emulator':
+                    assert s.current[0] == pytest.approx(0.25, abs=atol) or s.current[0] < atol
+                else:
+                    assert s.current[0] <= 0.25 + atol
             except BackendError as exc:
                 errors.append(str(exc))
                 states.append('down')
@@ -321,12 +402,13 @@ def test_disconnect_raises_backend_error_then_reconnects_and_restores(board_fact
         assert 'up' in states[first_down:]                      # it came back
         assert backend.counters['reconnects'] >= 1
         # The reconnect made by a call re-applied the last command to the reset board.
-        assert backend.sample().current[0] == pytest.approx(0.25, abs=1e-3)
+        assert _hold(backend, 0.05)[-1].current[0] == pytest.approx(0.25, abs=atol)
         assert backend.health().level == HealthLevel.OK
     finally:
         backend.close()
 
 
+@BOTH_BOARDS
 def test_explicit_reopen_after_the_board_restarts(board_factory, tmp_path: Path) -> None:
     """The driver's replug path (close, open) is counted in health() as a reconnect."""
     board = board_factory('--seed', '1')
@@ -339,11 +421,11 @@ def test_explicit_reopen_after_the_board_restarts(board_factory, tmp_path: Path)
         for _ in range(3):
             backend.sample()
     assert backend.health().level == HealthLevel.ERROR
-    again = Board(board.link, '--seed', '2')
+    again = Board(board.link, '--seed', '2', kind=board.kind.name)
     try:
         backend.open()
         s = backend.sample()
-        np.testing.assert_allclose(s.current, 0.0, atol=1e-3)      # a new board starts at zero
+        np.testing.assert_allclose(s.current, 0.0, atol=board.kind.current_atol)  # starts at 0
         assert backend.counters['reconnects'] == 1
         assert '1 reconnects' in backend.health().message
         backend.close()
