@@ -520,3 +520,100 @@ def test_backend_keeps_sampling_through_lost_samples(board_factory) -> None:
     assert np.mean(follows) > 0.8
     times = [s.hardware_time for _, s in seen]
     assert np.all(np.diff(times) >= 0.0)
+
+
+# garbage, truncated frames and a reset, at the byte level -----------------------------------
+class _RawLink:
+    """The board's pty opened directly: frames out, parsed replies back."""
+
+    def __init__(self, path: Path):
+        import serial
+        self.port = serial.Serial(str(path), timeout=0.05)
+        self.parser = bp.FrameParser()
+
+    def exchange(self, data: bytes, replies: int, within: float = 5.0) -> list:
+        """Send ``data``; the first ``replies`` frames or frame errors that come back."""
+        self.port.write(data)
+        out: list = []
+        deadline = time.monotonic() + within
+        while len(out) < replies and time.monotonic() < deadline:
+            out += self.parser.feed(self.port.read(4096))
+        assert len(out) >= replies, (data.hex(), out)
+        return out
+
+    def close(self) -> None:
+        self.port.close()
+
+
+def _decoded(items: list) -> list:
+    return [bp.decode_message(i) for i in items]
+
+
+@BOTH_BOARDS
+def test_garbage_and_truncated_frames_are_answered_and_spoil_nothing_after_them(board_factory):
+    board = board_factory()
+    link = _RawLink(board.link)
+    try:
+        ack = None
+        for _ in range(50):             # a board still starting up misses the first HELLOs
+            try:
+                ack, = _decoded(link.exchange(bp.frame_message(bp.Hello(1, 500), 1), 1, 0.2))
+                break
+            except AssertionError:
+                continue
+        assert ack is not None and ack.result == bp.ErrorCode.OK
+        # garbage before a frame: one error for the garbage chunk, then the frame's reply
+        err, reply = _decoded(link.exchange(b'\x13\x37\x99' + bp.frame_message(
+            bp.SetCurrents((0.2, 0.0, 0.0)), 2), 2))
+        assert isinstance(err, bp.ErrorReply) and err.code == bp.ErrorCode.BAD_FRAMING
+        assert isinstance(reply, bp.SetAck) and reply.result == bp.ErrorCode.OK
+        # a truncated SET_CURRENTS (no end delimiter) is ended by the next frame's delimiter:
+        # it is rejected and never applied; the next frame is answered normally
+        cut = bp.frame_message(bp.SetCurrents((0.6, 0.6, 0.6)), 3)[:-6]
+        err, keep = _decoded(link.exchange(cut + bp.frame_message(bp.Keepalive(), 4), 2))
+        assert isinstance(err, bp.ErrorReply) and err.code in (
+            bp.ErrorCode.BAD_FRAMING, bp.ErrorCode.BAD_CRC, bp.ErrorCode.BAD_LENGTH)
+        assert isinstance(keep, bp.KeepaliveAck) and keep.result == bp.ErrorCode.OK
+        # a flipped bit: BAD_CRC with the unknown seq
+        spoiled = bytearray(bp.frame_message(bp.SetCurrents((0.6, 0.6, 0.6)), 5))
+        spoiled[5] ^= 0x10
+        err, = _decoded(link.exchange(bytes(spoiled), 1))
+        assert err.code == bp.ErrorCode.BAD_CRC and link.parser.counters['frames'] >= 5
+        time.sleep(0.1)
+        sample, = _decoded(link.exchange(bp.frame_message(bp.SampleRequest(), 6), 1))
+        currents = [ch.current for ch in sample.channels]
+        np.testing.assert_allclose(currents, [0.2, 0.0, 0.0], atol=board.kind.current_atol)
+        status, = _decoded(link.exchange(bp.frame_message(bp.StatusRequest(), 7), 1))
+        assert status.counters['bad_crc'] >= 1 and status.counters['bad_framing'] >= 1
+        assert status.counters['rx_frames'] == 5     # HELLO SET KEEPALIVE SAMPLE STATUS
+    finally:
+        link.close()
+
+
+@pytest.mark.parametrize('board_kind', ['image'], indirect=True)
+def test_board_reset_mid_run_is_greeted_again_and_the_command_restored(board_factory) -> None:
+    """The MCU resets at board time 1.5 s (its link stays): NOT_READY, a new handshake, the
+    last command applied again; the current never exceeds it."""
+    board = board_factory('--reset-at', '1.5')
+    backend = SerialBackend(GOERGEN, str(board.link))
+    backend.open()
+    atol = board.kind.current_atol
+    try:
+        backend.set_currents(np.array([0.25, 0.0, 0.0]))
+        times, currents = [], []
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline:
+            s = backend.sample()
+            times.append(s.hardware_time)
+            currents.append(s.current[0])
+            if len(times) > 1 and times[-1] < times[-2]:
+                break                               # the board clock restarted
+            time.sleep(0.005)
+        assert times[-1] < times[-2], 'no reset seen'
+        restored = _hold(backend, 0.3)
+        assert restored[-1].current[0] == pytest.approx(0.25, abs=atol)
+        assert max(currents + [s.current[0] for s in restored]) <= 0.25 + atol
+        assert backend.counters['reconnects'] == 1, backend.counters
+        assert backend.health().level == HealthLevel.OK
+    finally:
+        backend.close()
