@@ -1,6 +1,7 @@
-"""Graph test: ``ros2 run sma_driver driver`` with ``backend:=serial`` against the board emulator.
+"""Graph test: ``ros2 run sma_driver driver`` with ``backend:=serial`` against a board process.
 
-The board emulator (``python -m sma_sim_hw.virtual_board``) runs as its own process on a pty
+The board is the emulator (``python -m sma_sim_hw.virtual_board``) or the firmware image in
+simavr (``python -m sma_sim_hw.avr_board``, the 328P image), each its own process on a pty
 with the robot physics behind it; the driver process opens the pty with pyserial. The test
 commands currents on ``current_command`` and checks ``wire_states`` against the physics run
 independently in the test process.
@@ -12,7 +13,6 @@ import importlib.util
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Iterator
@@ -20,6 +20,7 @@ from typing import Iterator
 import numpy as np
 import pytest
 from sma_kinematics.robot_description import load_robot
+from sma_sim_hw.avr_board import board_command
 from sma_sim_hw.robot_sim import RobotSim
 
 _spec = importlib.util.spec_from_file_location(
@@ -28,18 +29,30 @@ driver_sequences = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(driver_sequences)
 
 SENSING = 0.02          # A, the driver's default sensing current
-ATOL = 0.003            # A: sim ADC step 0.25 mA, noise 0.1 mA, protocol LSB 0.1 mA, timing
+# A: sim ADC step 0.25 mA, noise 0.1 mA, protocol LSB 0.1 mA, timing; the image's 10-bit ADC
+# measures ~1 mA a step
+ATOL = 0.003
+KINDS = pytest.mark.parametrize('board_kind', ['emulator', 'image'], indirect=True)
 
 
 @pytest.fixture
-def board(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[Path]:
-    """A board emulator process for goergen_3wire; yields the link path."""
+def board_kind(request: pytest.FixtureRequest) -> str:
+    """'emulator' or 'image' (see the module docstring)."""
+    return getattr(request, 'param', 'emulator')
+
+
+@pytest.fixture
+def board(tmp_path: Path, request: pytest.FixtureRequest, board_kind: str) -> Iterator[Path]:
+    """A board process for goergen_3wire; yields the link path."""
     link = tmp_path / 'board'
     extra = getattr(request, 'param', ())
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'sma_sim_hw.virtual_board', '--robot', 'goergen_3wire',
-         '--link', str(link), '--seed', '3', *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        cmd = board_command(board_kind, link, '--robot', 'goergen_3wire', '--seed', '3',
+                            *extra)
+    except FileNotFoundError as exc:
+        pytest.skip(str(exc))
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
     try:
         line = proc.stdout.readline()
         assert 'listening on' in line, line
@@ -64,6 +77,7 @@ def reference_resistance(on_seconds: float) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.mark.graph
 @pytest.mark.timeout(90)
+@KINDS
 def test_serial_driver_standard_sequence(ros_graph, board: Path) -> None:
     """Effort follows the command through the board; resistance is the physics'."""
     proc = ros_graph.start('sma_driver', 'driver', params={
@@ -89,6 +103,7 @@ def test_serial_driver_standard_sequence(ros_graph, board: Path) -> None:
 @pytest.mark.timeout(90)
 @pytest.mark.parametrize('board', [('--fault', 'disconnect:5.0:1.0')], indirect=True,
                          ids=['disconnect'])
+@KINDS
 def test_serial_driver_survives_a_board_disconnect(ros_graph, board: Path) -> None:
     """The device disappears for 1 s: wire_states stop, then resume after the reconnect."""
     proc = ros_graph.start('sma_driver', 'driver', params={

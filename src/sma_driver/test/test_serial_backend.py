@@ -12,7 +12,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Iterator
@@ -21,7 +20,7 @@ import numpy as np
 import pytest
 from sma_kinematics.robot_description import load_robot
 from sma_sim_hw import board_protocol as bp
-from sma_sim_hw.avr_board import image_path
+from sma_sim_hw.avr_board import board_command
 from sma_sim_hw.robot_sim import RobotSim
 
 from sma_driver.backends.base import Backend, HealthLevel, Sample
@@ -55,39 +54,18 @@ KINDS = {
 BOTH_BOARDS = pytest.mark.parametrize('board_kind', list(KINDS), indirect=True)
 
 
-def _image_args(args: tuple[str, ...]) -> list[str]:
-    """The image board's command line for emulator-style arguments (robot, seed, limits)."""
-    robot = args[args.index('--robot') + 1] if '--robot' in args else 'goergen_3wire'
-    mcu = 'atmega328p' if len(load_robot(robot).wires) <= 3 else 'atmega2560'
-    image = image_path(mcu)
-    if not image.is_file():
-        pytest.skip(f'firmware image {image} not built (make firmware)')
-    out = ['--firmware', str(image)]
-    skip = False
-    for i, a in enumerate(args):          # the emulator's firmware id has no image meaning
-        if skip:
-            skip = False
-            continue
-        if a == '--firmware':
-            skip = True
-            continue
-        out.append(a)
-    return out
-
-
 class Board:
     """A board process (``kind`` 'emulator' or 'image'), ended when the test ends."""
 
     def __init__(self, link: Path, *args: str, kind: str = 'emulator'):
         self.link = link
         self.kind = KINDS[kind]
-        if kind == 'emulator':
-            cmd = ['-m', 'sma_sim_hw.virtual_board', '--link', str(link), *args]
-        else:
-            cmd = ['-m', 'sma_sim_hw.avr_board', '--link', str(link), *_image_args(args)]
-        self.proc = subprocess.Popen(
-            [sys.executable, *cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            text=True, start_new_session=True)
+        try:
+            cmd = board_command(kind, link, *args)
+        except FileNotFoundError as exc:
+            pytest.skip(str(exc))
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, start_new_session=True)
         line = self.proc.stdout.readline()
         assert 'listening on' in line, line + self.proc.stdout.read()
 

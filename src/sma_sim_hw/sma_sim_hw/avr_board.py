@@ -83,6 +83,38 @@ def image_path(mcu: str) -> Path:
     return firmware_dir() / 'build' / f"board-{mcu.replace('atmega', '')}.elf"
 
 
+def board_command(kind: str, link: Path, *args: str) -> list[str]:
+    """The command line of a board process on ``link`` with emulator-style ``args``.
+
+    ``kind`` 'emulator' is :mod:`sma_sim_hw.virtual_board`; 'image' is this module with the
+    image that fits the robot (the 328P for up to 3 channels, else the 2560); the emulator's
+    ``--firmware`` (a firmware id) is dropped for the image, which has its own.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the image is not built (``make firmware``).
+    """
+    if kind == 'emulator':
+        return [sys.executable, '-m', 'sma_sim_hw.virtual_board', '--link', str(link), *args]
+    if kind != 'image':
+        raise ValueError(f"board kind must be 'emulator' or 'image', got {kind!r}")
+    from sma_kinematics.robot_description import load_robot
+
+    robot = args[args.index('--robot') + 1] if '--robot' in args else 'goergen_3wire'
+    mcu = 'atmega328p' if len(load_robot(robot).wires) <= MCU_CHANNELS['atmega328p'] \
+        else 'atmega2560'
+    image = image_path(mcu)
+    if not image.is_file():
+        raise FileNotFoundError(f'firmware image {image} not built (make firmware)')
+    rest = list(args)
+    if '--firmware' in rest:
+        at = rest.index('--firmware')
+        del rest[at:at + 2]
+    return [sys.executable, '-m', 'sma_sim_hw.avr_board', '--firmware', str(image),
+            '--link', str(link), *rest]
+
+
 def _smallest(options: Sequence[float], at_least: float) -> float:
     for value in options:
         if value >= at_least:
