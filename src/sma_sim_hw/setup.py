@@ -26,6 +26,7 @@ setup(
         'console_scripts': [
             'rig = sma_sim_hw.rig:main',
             'virtual_board = sma_sim_hw.virtual_board:main',
+            'avr_board = sma_sim_hw.avr_board:main',
         ],
     },
 )

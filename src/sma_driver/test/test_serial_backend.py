@@ -9,6 +9,7 @@ tolerances are its own (``Kind``).
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -595,3 +596,48 @@ def test_board_reset_mid_run_is_greeted_again_and_the_command_restored(board_fac
         assert backend.health().level == HealthLevel.OK
     finally:
         backend.close()
+
+
+# closed loop through the image --------------------------------------------------------------
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize('board_kind', ['image'], indirect=True)
+def test_goergen_closed_loop_through_the_image_bends_the_true_robot(board_factory, tmp_path):
+    """The self-sensing controller (sma_control's ControlLoop, 50 Hz on the board's samples)
+    drives Goergen's three wires through the 328P image: the simulator's true tip bending
+    reaches the 15 deg setpoint in its direction and holds it, no wire beyond 3.5 % strain."""
+    from sma_control.loop import ControlLoop
+
+    truth_path = tmp_path / 'truth.csv'
+    board = board_factory('--truth-log', str(truth_path), '--seed', '7')
+    loop = ControlLoop(GOERGEN)
+    alpha = math.radians(15.0)
+    loop.set_section_setpoint('s1', alpha / GOERGEN.sections[0].length, 0.0)
+    backend = SerialBackend(GOERGEN, str(board.link))
+    _open(backend)
+    limits = np.array([w.max_current for w in GOERGEN.wires])
+    t_last = None
+    try:
+        s = backend.sample()
+        t_end = s.hardware_time + 10.0
+        while s.hardware_time < t_end:
+            s = backend.sample()
+            if t_last is not None and s.hardware_time - t_last < 0.02:
+                time.sleep(0.002)
+                continue
+            dt = 0.02 if t_last is None else s.hardware_time - t_last
+            t_last = s.hardware_time
+            out = loop.update(s.resistance, s.current, dt, s.hardware_time)
+            assert np.all(out.currents <= limits + 1e-9)
+            backend.set_currents(out.currents)
+    finally:
+        backend.close()
+    board.stop()
+    rows = np.loadtxt(truth_path, delimiter=',', ndmin=2)
+    t, theta, phi, strain = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+    held = t > t_last - 3.0                              # the last 3 s of control
+    err = np.degrees(np.hypot(theta[held] * np.cos(phi[held]) - alpha,
+                              theta[held] * np.sin(phi[held])))
+    print(f'Goergen through the image: bending {np.degrees(theta[held]).mean():.2f} deg, '
+          f'RMS error {np.sqrt(np.mean(err ** 2)):.2f} deg, max strain {strain.max():.4f}')
+    assert np.sqrt(np.mean(err ** 2)) < 1.5
+    assert strain.max() < 0.035

@@ -204,8 +204,25 @@ def _resistance(sim) -> np.ndarray:
     return np.where(np.isfinite(r) & (r > 0.0), r, np.nan)
 
 
-def serve(sim, n: int, fd_in: int, fd_out: int, stop) -> int:
-    """Step ``sim`` for the harness until it ends or ``stop()``; returns the steps served."""
+TRUTH_EVERY = 10                    # physics steps between truth-log rows (10 ms)
+
+
+def truth_row(sim) -> str:
+    """A truth-log row: board time [s], then per section bending angle [rad] (kappa times
+    length) and direction phi [rad], then the largest wire strain [1]."""
+    truth = sim.truth()
+    fields = [f'{sim.time:.4f}']
+    for arc in truth.arcs:
+        fields += [f'{arc.kappa * arc.length:.6f}', f'{arc.phi:.6f}']
+    fields.append(f'{float(np.max(truth.strain)):.6f}')
+    return ','.join(fields)
+
+
+def serve(sim, n: int, fd_in: int, fd_out: int, stop, truth_log=None) -> int:
+    """Step ``sim`` for the harness until it ends or ``stop()``; returns the steps served.
+
+    ``truth_log`` (a text file) gets a :func:`truth_row` every TRUTH_EVERY steps.
+    """
     os.write(fd_out, struct.pack(f'<{n}d', *_resistance(sim)))
     size = 8 * (n + 1)
     steps = 0
@@ -217,6 +234,8 @@ def serve(sim, n: int, fd_in: int, fd_out: int, stop) -> int:
         values = struct.unpack(f'<{n + 1}d', data)
         sim.step(np.maximum(np.asarray(values[1:]), 0.0), dt)
         steps += 1
+        if truth_log is not None and steps % TRUTH_EVERY == 0:
+            truth_log.write(truth_row(sim) + '\n')
         try:
             os.write(fd_out, struct.pack(f'<{n}d', *_resistance(sim)))
         except BrokenPipeError:
@@ -255,6 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='the simavr harness (default: board_sim next to the image)')
     p.add_argument('--as-fast-as-possible', action='store_true',
                    help='do not hold board time back to the wall clock (benchmarks)')
+    p.add_argument('--truth-log', type=Path, default=None, metavar='FILE',
+                   help="write the simulator's truth every 10 ms to FILE (CSV: time [s], per "
+                        'section bending [rad] and direction [rad], largest wire strain)')
     p.add_argument('--write-eeprom', type=Path, default=None, metavar='FILE',
                    help="write the robot's EEPROM block as Intel HEX to FILE and exit")
     return p
@@ -339,6 +361,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.link.exists() and not args.link.is_symlink():
         parser.error(f'--link exists and is not a symlink: {str(args.link)!r}')
 
+    if args.truth_log is not None and not args.truth_log.parent.is_dir():
+        parser.error(f'--truth-log directory does not exist: {str(args.truth_log.parent)!r}')
     label = f'avr_board [{description.id}, {n} channels]'
     harness_read, our_write = os.pipe()         # resistances, to the harness
     our_read, harness_write = os.pipe()         # step times and currents, from it
@@ -360,13 +384,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                             stderr=sys.stdout)
     os.close(harness_read)
     os.close(harness_write)
+    truth_log = args.truth_log.open('w', buffering=1) if args.truth_log else None
     try:
-        steps = serve(physics, n, our_read, our_write, stop.is_set)
+        steps = serve(physics, n, our_read, our_write, stop.is_set, truth_log)
     except BrokenPipeError:
         steps = 0
     finally:
         os.close(our_write)
         os.close(our_read)
+        if truth_log is not None:
+            truth_log.close()
     try:
         code = proc.wait(timeout=5.0)
     except subprocess.TimeoutExpired:
