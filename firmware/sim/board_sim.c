@@ -100,6 +100,13 @@ static uint8_t rx_buf[65536];
 static size_t rx_len, rx_pos;
 static int uart_xoff;
 
+/* request end (its closing delimiter fed to the USART) to reply end (the reply's closing
+ * delimiter sent), board time: the firmware's turnaround including the reply's bytes */
+#define TURNAROUNDS 65536
+static double request_end = -1.0, turnaround[TURNAROUNDS];
+static size_t turnarounds;
+static int rx_in_frame, tx_in_frame;
+
 static int pty_master = -1, pty_slave = -1;
 static char pty_name[256];
 static volatile sig_atomic_t stop;
@@ -237,6 +244,14 @@ static void uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
     (void)param;
     if (tx_len < sizeof(tx_buf))
         tx_buf[tx_len++] = (uint8_t)value;
+    if (value != 0) {
+        tx_in_frame = 1;
+    } else if (tx_in_frame) {
+        tx_in_frame = 0;
+        if (request_end >= 0.0 && turnarounds < TURNAROUNDS)
+            turnaround[turnarounds++] = board_time() - request_end;
+        request_end = -1.0;
+    }
 }
 
 static void uart_xon(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -315,8 +330,16 @@ static avr_cycle_count_t uart_feed(avr_t *a, avr_cycle_count_t when, void *param
     (void)param;
     unsigned ubrr = a->data[0xC4] | (unsigned)(a->data[0xC5] & 0x0F) << 8;  /* UBRR0 */
     unsigned per_bit = (a->data[0xC0] & 0x02) ? 8u : 16u;                  /* U2X0 */
-    if (rx_pos < rx_len && !uart_xoff)
-        avr_raise_irq(uart_in, rx_buf[rx_pos++]);
+    if (rx_pos < rx_len && !uart_xoff) {
+        uint8_t byte = rx_buf[rx_pos++];
+        if (byte != 0) {
+            rx_in_frame = 1;
+        } else if (rx_in_frame) {
+            rx_in_frame = 0;
+            request_end = board_time() + 10.0 * per_bit * (ubrr + 1u) / a->frequency;
+        }
+        avr_raise_irq(uart_in, byte);
+    }
     return when + 10u * per_bit * (ubrr + 1u);
 }
 
@@ -456,6 +479,12 @@ static double wall(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return ts.tv_sec + ts.tv_nsec * 1e-9;
+}
+
+static int compare_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
 }
 
 static void on_signal(int sig)
@@ -610,6 +639,12 @@ int main(int argc, char **argv)
     }
     double t = board_time(), w = wall() - wall0;
     link_close();
+    if (turnarounds) {
+        qsort(turnaround, turnarounds, sizeof(double), compare_double);
+        say("request end to reply end: p50 %.0f us, p99 %.0f us board time over %zu replies",
+            turnaround[turnarounds / 2] * 1e6, turnaround[turnarounds * 99 / 100] * 1e6,
+            turnarounds);
+    }
     say("stopped at t=%.3f s board time after %.3f s wall (%.2f x real time)", t, w,
         w > 0 ? t / w : 0.0);
     return 0;

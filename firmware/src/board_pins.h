@@ -35,7 +35,7 @@ typedef struct {
     uint8_t wide;               /* 16-bit timer: the compare register is written as a word */
     volatile uint8_t *ddr;
     volatile uint8_t *port;
-    uint8_t bit;
+    uint8_t mask;               /* the pin's bit in its port */
 } pwm_pin_t;
 
 #if defined(__AVR_ATmega2560__)
@@ -43,14 +43,14 @@ typedef struct {
 #define BOARD_FIRMWARE "sma-avr2560-1.0"
 #define UART_RX_VECT USART0_RX_vect
 #define UART_UDRE_VECT USART0_UDRE_vect
-#define PWM(t, x, com, p, b) {&TCCR##t##A, _BV(com), &OCR##t##x, 1, &DDR##p, &PORT##p, b}
+#define PWM(t, x, com, p, b) {&TCCR##t##A, _BV(com), &OCR##t##x, 1, &DDR##p, &PORT##p, _BV(b)}
 static const pwm_pin_t pwm_pins[BOARD_CHANNELS] = {
     PWM(1, A, COM1A1, B, 5), PWM(1, B, COM1B1, B, 6), PWM(1, C, COM1C1, B, 7),
     PWM(4, A, COM4A1, H, 3), PWM(4, B, COM4B1, H, 4), PWM(4, C, COM4C1, H, 5),
     PWM(5, A, COM5A1, L, 3), PWM(5, B, COM5B1, L, 4), PWM(5, C, COM5C1, L, 5),
-    {&TCCR2A, _BV(COM2A1), &OCR2A, 0, &DDRB, &PORTB, 4},
-    {&TCCR2A, _BV(COM2B1), &OCR2B, 0, &DDRH, &PORTH, 6},
-    {&TCCR0A, _BV(COM0B1), &OCR0B, 0, &DDRG, &PORTG, 5}};
+    {&TCCR2A, _BV(COM2A1), &OCR2A, 0, &DDRB, &PORTB, _BV(4)},
+    {&TCCR2A, _BV(COM2B1), &OCR2B, 0, &DDRH, &PORTH, _BV(6)},
+    {&TCCR0A, _BV(COM0B1), &OCR0B, 0, &DDRG, &PORTG, _BV(5)}};
 #define VOLTAGE_MUX_BITS 0x07   /* PA0..PA2 */
 /* ADC clock F_CPU / 64 = 250 kHz: 52 us a conversion, 13 per round of 12 channels: each
  * channel's regulator runs at 1.5 kHz */
@@ -95,9 +95,9 @@ static inline void adc_select(uint8_t voltage, uint8_t k)
 #define UART_RX_VECT USART_RX_vect
 #define UART_UDRE_VECT USART_UDRE_vect
 static const pwm_pin_t pwm_pins[BOARD_CHANNELS] = {
-    {&TCCR1A, _BV(COM1A1), &OCR1A, 1, &DDRB, &PORTB, 1},
-    {&TCCR1A, _BV(COM1B1), &OCR1B, 1, &DDRB, &PORTB, 2},
-    {&TCCR2A, _BV(COM2A1), &OCR2A, 0, &DDRB, &PORTB, 3}};
+    {&TCCR1A, _BV(COM1A1), &OCR1A, 1, &DDRB, &PORTB, _BV(1)},
+    {&TCCR1A, _BV(COM1B1), &OCR1B, 1, &DDRB, &PORTB, _BV(2)},
+    {&TCCR2A, _BV(COM2A1), &OCR2A, 0, &DDRB, &PORTB, _BV(3)}};
 
 static inline void pwm_timers_init(void)
 {

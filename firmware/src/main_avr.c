@@ -96,7 +96,7 @@ static void pwm_write(uint8_t k, uint8_t pwm)
     const pwm_pin_t *p = &pwm_pins[k];
     if (pwm == 0) {                 /* fast PWM at OCR 0 still pulses: disconnect the pin */
         *p->tccra &= (uint8_t)~p->com1;
-        *p->port &= (uint8_t)~_BV(p->bit);
+        *p->port &= (uint8_t)~p->mask;
         return;
     }
     if (p->wide)
@@ -131,16 +131,41 @@ ISR(ADC_vect, ISR_NOBLOCK)
     ADCSRA |= _BV(ADSC);
 }
 
+/* V/I takes a float division (~2000 cycles with the conversions): it is refreshed for one
+ * channel every RESISTANCE_REFRESH_US in the main loop, so a SAMPLE reply only copies it
+ * (12 channels: each resistance at most 3 ms old, against wire time constants of ~0.5 s). */
+#define RESISTANCE_REFRESH_US 250u
+static uint32_t resistance[BOARD_CHANNELS];
+static uint8_t refresh_channel;
+static uint32_t refreshed_us;
+
+static void refresh_resistance(uint32_t now)
+{
+    if ((uint32_t)(now - refreshed_us) < RESISTANCE_REFRESH_US)
+        return;
+    refreshed_us = now;
+    uint8_t k = refresh_channel;
+    regulator_t copy;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
+        copy = reg[k];
+    }
+    resistance[k] = regulator_resistance(&copy);
+    if (++refresh_channel >= board.cfg.channels)
+        refresh_channel = 0;
+}
+
 static void measure(void *ctx, uint8_t k, proto_reading_t *out)
 {
     (void)ctx;
     regulator_t copy;
     ATOMIC_BLOCK(ATOMIC_RESTORESTATE) {
-        copy = reg[k];
+        copy.current_f = reg[k].current_f;
+        copy.voltage_f = reg[k].voltage_f;
+        copy.open = reg[k].open;
     }
     out->current = regulator_mean_current(&copy);
     out->voltage = regulator_mean_voltage(&copy);
-    out->resistance = regulator_resistance(&copy);
+    out->resistance = resistance[k];
     out->open = copy.open;
 }
 
@@ -179,20 +204,22 @@ static void load_config(void)
     cfg.measure = measure;
     board_init(&board, &cfg);
     proto_rx_reset(&rx);
-    for (uint8_t k = 0; k < cfg.channels; k++)
+    for (uint8_t k = 0; k < cfg.channels; k++) {
         regulator_init(&reg[k], analog.ki[k], cfg.limit[k]);
+        resistance[k] = PROTO_RESISTANCE_INVALID;
+    }
 }
 
 static void hardware_init(void)
 {
     for (uint8_t k = 0; k < BOARD_CHANNELS; k++) {
-        *pwm_pins[k].port &= (uint8_t)~_BV(pwm_pins[k].bit);
-        *pwm_pins[k].ddr |= _BV(pwm_pins[k].bit);
+        *pwm_pins[k].port &= (uint8_t)~pwm_pins[k].mask;
+        *pwm_pins[k].ddr |= pwm_pins[k].mask;
     }
     pwm_timers_init();
     clock_init();
-    UBRR0 = UART_UBRR;
-    UCSR0A = _BV(U2X0);
+    UCSR0A = _BV(U2X0);                         /* before the rate: simavr derives its */
+    UBRR0 = UART_UBRR;                          /* byte time when UBRR0 is written */
     UCSR0C = _BV(UCSZ01) | _BV(UCSZ00);         /* 8N1 */
     UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
     adc_slot = 0;
@@ -210,8 +237,10 @@ int main(void)
     sei();
     for (;;) {
         wdt_reset();
-        if (board_tick(&board, now_us()))
+        uint64_t now = now_us();
+        if (board_tick(&board, now))
             apply_setpoints();
+        refresh_resistance((uint32_t)now);
         if (!(tx_left || (UCSR0B & _BV(UDRIE0)))) {
             cli();
             if (rx_tail == rx_head) {

@@ -3,10 +3,17 @@
 
 #include <string.h>
 
+#ifdef __AVR__
+#include <util/crc16.h>
+#endif
+
 /* Polynomial 0x1021, not reflected, a byte at a time without a table: the bitwise
  * reference of PROTOCOL.md folded into shifts (the host tests check both agree). */
 uint16_t crc16_update(uint16_t crc, uint8_t byte)
 {
+#ifdef __AVR__
+    return _crc_xmodem_update(crc, byte);  /* avr-libc's assembly of the same polynomial */
+#endif
     uint8_t x = (uint8_t)((crc >> 8) ^ byte);
     x ^= (uint8_t)(x >> 4);
     return (uint16_t)((crc << 8) ^ ((uint16_t)x << 12) ^ ((uint16_t)x << 5) ^ x);

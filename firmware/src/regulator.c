@@ -6,6 +6,7 @@
 void regulator_init(regulator_t *r, uint16_t ki, uint16_t limit)
 {
     r->setpoint = 0;
+    r->open_below = 0;
     r->ki = ki;
     /* an eighth above the limit plus 5 mA of measurement noise */
     uint32_t trip = (uint32_t)limit + limit / 8u + 50u;
@@ -24,13 +25,16 @@ void regulator_set(regulator_t *r, uint16_t setpoint)
     if (setpoint != r->setpoint)
         r->trips = 0;
     r->setpoint = setpoint;
+    r->open_below = (uint16_t)((setpoint + 9u) / 10u);
     if (setpoint == 0) {
         r->duty = 0;
         r->open = 0;
     }
 }
 
-static void filter(uint32_t *state, uint16_t value, uint8_t shift)
+/* inlined with a constant shift: a variable one is a loop on the AVR, in every conversion */
+static inline __attribute__((always_inline)) void filter(uint32_t *state, uint16_t value,
+                                                         uint8_t shift)
 {
     uint32_t scaled = (uint32_t)value << REG_FRACTION_BITS;
     if (scaled >= *state)
@@ -53,17 +57,19 @@ uint8_t regulator_current(regulator_t *r, uint16_t current)
             r->trips++;
         return 0;
     }
-    int32_t err = (int32_t)r->setpoint - (int32_t)current;
-    int32_t duty = r->duty + err * (int32_t)r->ki;
+    /* 16 x 16 bit product (fast on the AVR): the error is within +-3.2 A */
+    int32_t err32 = (int32_t)r->setpoint - (int32_t)current;
+    int16_t err = (int16_t)(err32 > 32767 ? 32767 : err32 < -32767 ? -32767 : err32);
+    int32_t duty = r->duty + (int32_t)err * (int32_t)(int16_t)(r->ki > 32767 ? 32767 : r->ki);
     if (duty < 0)
         duty = 0;
     if (duty > REG_DUTY_FULL)
         duty = REG_DUTY_FULL;
     r->duty = duty;
-    if (duty == REG_DUTY_FULL && (uint32_t)current * 10u < r->setpoint)
-        r->open = 1;
-    else if ((uint32_t)current * 10u >= r->setpoint)
+    if (current >= r->open_below)
         r->open = 0;
+    else if (duty == REG_DUTY_FULL)
+        r->open = 1;
     return (uint8_t)((uint32_t)duty >> 16);
 }
 
@@ -102,5 +108,9 @@ uint32_t regulator_resistance(const regulator_t *r)
 
 uint16_t adc_to_units(uint16_t counts, uint16_t full_scale)
 {
-    return (uint16_t)(((uint32_t)counts * full_scale + 512u) >> 10);
+    /* (v >> 10) as byte moves and two shifts: -Os turns a 32-bit shift by 10 into a loop,
+     * and this runs in every conversion; v < 2^26 */
+    uint32_t v = (uint32_t)counts * full_scale + 512u;
+    uint16_t mid = (uint16_t)(v >> 8);
+    return (uint16_t)((mid >> 2) | (uint16_t)((uint16_t)(v >> 24) << 14));
 }

@@ -21,6 +21,7 @@
 
 typedef struct {
     uint16_t setpoint;      /* 0.1 mA, already within the limit */
+    uint16_t open_below;    /* a tenth of the setpoint: at full duty below it, the wire is open */
     uint16_t trip;          /* 0.1 mA: a measured current above it zeroes the duty at once */
     uint16_t ki;            /* duty (Q24) per 0.1 mA of error and conversion */
     int32_t duty;           /* Q24, 0 .. REG_DUTY_FULL */
