@@ -65,7 +65,7 @@ static const pwm_map_t map_2560[12] = {
     {0xB0, 0xB3, 0x24, 0x25, 0x80, 4, 0}, {0xB0, 0xB4, 0x101, 0x102, 0x20, 6, 0},  /* OC2A/B */
     {0x44, 0x48, 0x33, 0x34, 0x20, 5, 0},                                          /* OC0B */
 };
-#define PORTA_2560 0x22         /* the voltage multiplexers' select lines PA0..PA2 */
+#define PORTA_2560 0x22         /* the multiplexers' select bus PA0..PA2 */
 
 static struct {
     const char *elf, *mcu, *link, *name, *eeprom_hex;
@@ -85,7 +85,7 @@ static const pwm_map_t *pwm_map;
 static int is_2560;
 static uint8_t eeprom[4096];
 static size_t eeprom_len;
-static avr_irq_t *adc_irq[16], *uart_in;
+static avr_irq_t *adc_irq[8], *uart_in;
 
 static double current[MAX_CH];          /* inductor (wire) current, A */
 static double charge[MAX_CH];           /* integral of the current over this step, A s */
@@ -216,12 +216,10 @@ static void adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param)
     unsigned src = e.mux.src;
     model_to(board_time());
     int k = -1, voltage = 0;
-    if (is_2560) {
-        if (src < 12) {
-            k = (int)src;
-        } else if (src == 12 || src == 13) {
-            k = (int)((src - 12) * 8 + (avr->data[PORTA_2560] & 7));
-            voltage = 1;
+    if (is_2560) {              /* four 8:1 multiplexers on the select bus PA0..PA2 */
+        if (src < 4) {
+            k = (int)((src & 1) * 8 + (avr->data[PORTA_2560] & 7));
+            voltage = src >= 2;
         }
     } else if (src < 6) {
         k = (int)(src % 3);
@@ -234,7 +232,7 @@ static void adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param)
         else
             volts = current[k] * 5.0 / opt.current_fs;
     }
-    if (src < 16)
+    if (src < 8)                /* simavr 1.6 keeps values for ADC0..ADC7 only */
         avr_raise_irq(adc_irq[src], to_mv(volts));
 }
 
@@ -454,7 +452,7 @@ static void mcu_init(void)
     avr->vcc = avr->avcc = avr->aref = 5000;
     avr_load_firmware(avr, &fw);
     avr->frequency = 16000000;
-    for (int i = 0; i < 16; i++)
+    for (int i = 0; i < 8; i++)
         adc_irq[i] = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + i);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_OUT_TRIGGER),
                             adc_trigger, NULL);

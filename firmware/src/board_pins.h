@@ -7,9 +7,10 @@
  *   1        OC1B  PB2  D10      ADC1  A1        ADC4  A4
  *   2        OC2A  PB3  D11      ADC2  A2        ADC5  A5
  *
- * ATmega2560 (Arduino Mega 2560), 12 channels: current sense on ADC0..ADC11 (A0..A11); the
- * wire voltages through two 74HC4051 8:1 multiplexers, channels 0..7 on ADC12 (A12) and 8..11
- * on ADC13 (A13), select lines S0..S2 on PA0..PA2 (D22..D24).
+ * ATmega2560 (Arduino Mega 2560), 12 channels: the 24 analog signals through four 74HC4051
+ * 8:1 multiplexers on one select bus S0..S2 = PA0..PA2 (D22..D24): currents of channels 0..7
+ * on ADC0 (A0), 8..11 on ADC1 (A1); wire voltages of channels 0..7 on ADC2 (A2), 8..11 on ADC3
+ * (A3). (Only ADC0..ADC7 are used: simavr 1.6 models no inputs above ADC7.)
  *   channel  PWM gate             channel  PWM gate
  *   0        OC1A  PB5  D11       6        OC5A  PL3  D46
  *   1        OC1B  PB6  D12       7        OC5B  PL4  D45
@@ -51,7 +52,7 @@ static const pwm_pin_t pwm_pins[BOARD_CHANNELS] = {
     {&TCCR2A, _BV(COM2A1), &OCR2A, 0, &DDRB, &PORTB, _BV(4)},
     {&TCCR2A, _BV(COM2B1), &OCR2B, 0, &DDRH, &PORTH, _BV(6)},
     {&TCCR0A, _BV(COM0B1), &OCR0B, 0, &DDRG, &PORTG, _BV(5)}};
-#define VOLTAGE_MUX_BITS 0x07   /* PA0..PA2 */
+#define VOLTAGE_MUX_BITS 0x07   /* PA0..PA2: the multiplexers' select bus */
 /* ADC clock F_CPU / 64 = 250 kHz: 52 us a conversion, 13 per round of 12 channels: each
  * channel's regulator runs at 1.5 kHz */
 #define ADC_PRESCALER (_BV(ADPS2) | _BV(ADPS1))
@@ -74,19 +75,11 @@ static inline void clock_init(void) { TCCR3A = 0; TCCR3B = _BV(CS31) | _BV(CS30)
 static inline uint16_t clock_count(void) { return TCNT3; }
 static inline uint8_t clock_overflowed(void) { return TIFR3 & _BV(TOV3); }
 
-/* Select the analog input of conversion slot: current of channel k, or voltage of channel k. */
+/* Select the analog input: the current (voltage 0) or the wire voltage of channel k. */
 static inline void adc_select(uint8_t voltage, uint8_t k)
 {
-    uint8_t input = k;
-    if (voltage) {
-        PORTA = (uint8_t)((PORTA & ~VOLTAGE_MUX_BITS) | (k & 7));
-        input = (uint8_t)(12 + (k >> 3));
-    }
-    ADMUX = (uint8_t)(_BV(REFS0) | (input & 7));
-    if (input & 8)
-        ADCSRB |= _BV(MUX5);
-    else
-        ADCSRB &= (uint8_t)~_BV(MUX5);
+    PORTA = (uint8_t)((PORTA & ~VOLTAGE_MUX_BITS) | (k & 7));
+    ADMUX = (uint8_t)(_BV(REFS0) | ((voltage ? 2 : 0) + (k >> 3)));
 }
 
 #elif defined(__AVR_ATmega328P__)

@@ -598,27 +598,57 @@ def test_board_reset_mid_run_is_greeted_again_and_the_command_restored(board_fac
         backend.close()
 
 
-# closed loop through the image --------------------------------------------------------------
-@pytest.mark.timeout(120)
-@pytest.mark.parametrize('board_kind', ['image'], indirect=True)
-def test_goergen_closed_loop_through_the_image_bends_the_true_robot(board_factory, tmp_path):
-    """The self-sensing controller (sma_control's ControlLoop, 50 Hz on the board's samples)
-    drives Goergen's three wires through the 328P image: the simulator's true tip bending
-    reaches the 15 deg setpoint in its direction and holds it, no wire beyond 3.5 % strain."""
+# closed loops through the image ------------------------------------------------------------
+def _goergen_loop(robot):
+    """Goergen: 15 deg of central angle towards φ = 0, the shipped controller."""
     from sma_control.loop import ControlLoop
 
+    loop = ControlLoop(robot)
+    loop.set_section_setpoint('s1', math.radians(15.0) / robot.sections[0].length, 0.0)
+    return loop, math.radians(15.0), 0.0
+
+
+def _fish_loop(robot):
+    """The fish: the head segment's 20 deg step with the shipped calibration (thermal pair
+    law), as sma_control's test_fish_step_and_preheat_floor runs it on the simulator."""
+    from sma_control.loop import ControlLoop, LoopConfig, calibration_path
+    from sma_control.self_sensing import SelfSensing
+
+    sensing = SelfSensing.from_yaml(calibration_path('fish_3segment.yaml'), robot)
+    loop = ControlLoop(robot, LoopConfig.from_description(robot, sensing=sensing))
+    loop.set_section_setpoint('s1', math.radians(20.0) / robot.sections[0].length)
+    return loop, math.radians(20.0), None
+
+
+# robot: (controller setup, seconds of board time, RMS bound over the last 3 s [deg], largest
+# true wire strain [1]: Goergen's ε_T is 4 %; the fish's wires are prestrained 7 % and the
+# passive one is stretched by the bending by less than 0.2 %)
+LOOPS = {'goergen_3wire': (_goergen_loop, 10.0, 1.5, 0.035),
+         'fish_3segment': (_fish_loop, 8.0, 1.5, 0.072)}
+
+
+@pytest.mark.timeout(150)
+@pytest.mark.parametrize('board_kind', ['image'], indirect=True)
+@pytest.mark.parametrize('robot_id', list(LOOPS))
+def test_closed_loop_through_the_image_bends_the_true_robot(board_factory, tmp_path, robot_id):
+    """sma_control's self-sensing controller, at 50 Hz on the board's samples, drives the
+    robot through the firmware image (Goergen: the 328P, the fish: the 2560): the simulator's
+    true bending of the first section reaches the setpoint (and its direction) and holds it,
+    no wire strained too far. Measured: Goergen 14.2 deg for 15, RMS 0.76-0.92 deg; the fish
+    20.6 deg for 20, RMS 0.86 deg (10-bit ADC; the simulator's own ADC model gives the
+    controller's tests below 0.4 deg)."""
+    robot = load_robot(robot_id)
+    setup, seconds, bound, strain_bound = LOOPS[robot_id]
     truth_path = tmp_path / 'truth.csv'
-    board = board_factory('--truth-log', str(truth_path), '--seed', '7')
-    loop = ControlLoop(GOERGEN)
-    alpha = math.radians(15.0)
-    loop.set_section_setpoint('s1', alpha / GOERGEN.sections[0].length, 0.0)
-    backend = SerialBackend(GOERGEN, str(board.link))
+    board = board_factory('--robot', robot_id, '--truth-log', str(truth_path), '--seed', '7')
+    loop, alpha, phi_target = setup(robot)
+    backend = SerialBackend(robot, str(board.link))
     _open(backend)
-    limits = np.array([w.max_current for w in GOERGEN.wires])
+    limits = np.array([w.max_current for w in robot.wires])
     t_last = None
     try:
         s = backend.sample()
-        t_end = s.hardware_time + 10.0
+        t_end = s.hardware_time + seconds
         while s.hardware_time < t_end:
             s = backend.sample()
             if t_last is not None and s.hardware_time - t_last < 0.02:
@@ -633,11 +663,16 @@ def test_goergen_closed_loop_through_the_image_bends_the_true_robot(board_factor
         backend.close()
     board.stop()
     rows = np.loadtxt(truth_path, delimiter=',', ndmin=2)
-    t, theta, phi, strain = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+    t, theta, phi, strain = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, -1]
     held = t > t_last - 3.0                              # the last 3 s of control
-    err = np.degrees(np.hypot(theta[held] * np.cos(phi[held]) - alpha,
-                              theta[held] * np.sin(phi[held])))
-    print(f'Goergen through the image: bending {np.degrees(theta[held]).mean():.2f} deg, '
-          f'RMS error {np.sqrt(np.mean(err ** 2)):.2f} deg, max strain {strain.max():.4f}')
-    assert np.sqrt(np.mean(err ** 2)) < 1.5
-    assert strain.max() < 0.035
+    if phi_target is None:                               # a planar section: the angle
+        err = np.degrees(np.abs(theta[held]) - alpha)
+    else:
+        err = np.degrees(np.hypot(theta[held] * np.cos(phi[held]) - alpha * np.cos(phi_target),
+                                  theta[held] * np.sin(phi[held]) - alpha * np.sin(phi_target)))
+    rms = float(np.sqrt(np.mean(err ** 2)))
+    print(f'{robot_id} through the image: bending {np.degrees(np.abs(theta[held])).mean():.2f}'
+          f' deg (setpoint {np.degrees(alpha):.1f}), RMS error {rms:.2f} deg, max strain '
+          f'{strain.max():.4f}')
+    assert rms < bound
+    assert strain.max() < strain_bound
