@@ -111,13 +111,18 @@ static int pty_master = -1, pty_slave = -1;
 static char pty_name[256];
 static volatile sig_atomic_t stop;
 
+static void vsay(const char *kind, const char *fmt, va_list ap)
+{
+    fprintf(stderr, "%s: %s", opt.name, kind);
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, "\n");
+}
+
 static void say(const char *fmt, ...)
 {
     va_list ap;
     va_start(ap, fmt);
-    fprintf(stderr, "%s: ", opt.name);
-    vfprintf(stderr, fmt, ap);
-    fprintf(stderr, "\n");
+    vsay("", fmt, ap);
     va_end(ap);
 }
 
@@ -125,9 +130,7 @@ static void die(const char *fmt, ...)
 {
     va_list ap;
     va_start(ap, fmt);
-    fprintf(stderr, "%s: error: ", opt.name);
-    vfprintf(stderr, fmt, ap);
-    fprintf(stderr, "\n");
+    vsay("error: ", fmt, ap);
     va_end(ap);
     if (opt.link)
         unlink(opt.link);

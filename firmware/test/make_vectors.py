@@ -19,7 +19,7 @@ Line formats (hex without spaces, ``-`` for empty)::
 
 from __future__ import annotations
 
-import math
+import importlib.util
 import struct
 from pathlib import Path
 
@@ -27,28 +27,15 @@ from sma_sim_hw import board_protocol as bp
 from sma_sim_hw.virtual_board import BoardCore
 
 OUT = Path(__file__).resolve().parents[2] / 'src' / 'sma_sim_hw' / 'test' / 'vectors'
+# the wires of the session (no current, no sensing): the double the codec tests replay it with
+_spec = importlib.util.spec_from_file_location('test_board_protocol',
+                                               OUT.parent / 'test_board_protocol.py')
+_tests = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_tests)
 
 
 def _hex(data: bytes) -> str:
     return data.hex() if data else '-'
-
-
-class _Quiet:
-    """Wires that carry no current and cannot be sensed (no physics needed for the session)."""
-
-    def __init__(self, n: int):
-        self.n = n
-        self.time = 0.0
-
-    def step(self, currents, dt: float) -> None:
-        self.time += dt
-
-    def measure(self):
-        class M:
-            current = [0.0] * self.n
-            voltage = [math.nan] * self.n
-            resistance = [math.nan] * self.n
-        return M()
 
 
 def codec_lines() -> list[str]:
@@ -75,7 +62,8 @@ def codec_lines() -> list[str]:
 
 def session_lines() -> list[str]:
     limits = (0.6, 0.6, 0.6)
-    core = BoardCore(_Quiet(3), limits, watchdog_ms=200, adc_bits=10, firmware='sma-avr-1.0')
+    core = BoardCore(_tests._QuietWires(3), limits, watchdog_ms=200, adc_bits=10,
+                     firmware='sma-avr-1.0')
     fm = bp.frame_message
     crc_bad = bytearray(fm(bp.SampleRequest(), 9))
     crc_bad[-2] ^= 0x40
