@@ -22,8 +22,9 @@ void regulator_init(regulator_t *r, uint16_t ki, uint16_t limit)
 
 void regulator_set(regulator_t *r, uint16_t setpoint)
 {
-    if (setpoint != r->setpoint)
-        r->trips = 0;
+    if (setpoint == r->setpoint)
+        return;                     /* every reply re-applies the setpoints: nothing to do */
+    r->trips = 0;
     r->setpoint = setpoint;
     r->open_below = (uint16_t)((setpoint + 9u) / 10u);
     if (setpoint == 0) {
