@@ -198,13 +198,15 @@ static void model_to(double t)
     t_model = t;
 }
 
+/* The pin voltage as simavr's ADC takes it: simavr converts floor(mV * 1023 / 5000), the
+ * datasheet's converter floor(V * 1024 / V_ref), so the value is scaled by 1024/1023. */
 static uint32_t to_mv(double volts)
 {
-    double mv = volts * 1000.0 + gauss() * opt.noise_lsb * 5000.0 / 1024.0;
+    double mv = (volts * 1000.0 + gauss() * opt.noise_lsb * 5000.0 / 1024.0) * 1024.0 / 1023.0;
     if (mv < 0.0)
         mv = 0.0;
-    if (mv > 5000.0)
-        mv = 5000.0;
+    if (mv > 5000.0 * 1024.0 / 1023.0)
+        mv = 5000.0 * 1024.0 / 1023.0;
     return (uint32_t)lround(mv);
 }
 

@@ -109,9 +109,10 @@ uint32_t regulator_resistance(const regulator_t *r)
 
 uint16_t adc_to_units(uint16_t counts, uint16_t full_scale)
 {
-    /* (v >> 10) as byte moves and two shifts: -Os turns a 32-bit shift by 10 into a loop,
-     * and this runs in every conversion; v < 2^26 */
-    uint32_t v = (uint32_t)counts * full_scale + 512u;
-    uint16_t mid = (uint16_t)(v >> 8);
-    return (uint16_t)((mid >> 2) | (uint16_t)((uint16_t)(v >> 24) << 14));
+    /* The ADC truncates (counts = floor(V * 1024 / V_ref)): the value is the middle of its
+     * step, (counts + 1/2) * full_scale / 1024, rounded; written as byte moves and a short
+     * shift (-Os makes a 32-bit shift by 11 a loop, and this runs in every conversion) */
+    uint32_t v = (2u * (uint32_t)counts + 1u) * full_scale + 1024u;
+    uint32_t w = v >> 8;
+    return (uint16_t)(w >> 3);
 }

@@ -46,7 +46,8 @@ uint16_t regulator_mean_current(const regulator_t *r);
 uint16_t regulator_mean_voltage(const regulator_t *r);
 uint32_t regulator_resistance(const regulator_t *r);
 
-/* ADC counts (0 .. 1023) to units, for a full scale that the counts 1024 would read. */
+/* ADC counts (0 .. 1023) to units, for a full scale that the counts 1024 would read: the
+ * middle of the count's step. */
 uint16_t adc_to_units(uint16_t counts, uint16_t full_scale);
 
 #endif

@@ -316,8 +316,11 @@ static void test_regulator(void)
         regulator_voltage(&r, 200);
     }
     CHECK(regulator_resistance(&r) == PROTO_RESISTANCE_INVALID, "resistance at 4 mA");
-    CHECK(adc_to_units(1023, 10000) == 9990 && adc_to_units(512, 10000) == 5000
-          && adc_to_units(0, 10000) == 0, "adc_to_units");
+    /* the middle of each step: (counts + 1/2) * 10000 / 1024, rounded */
+    CHECK(adc_to_units(1023, 10000) == 9995 && adc_to_units(512, 10000) == 5005
+          && adc_to_units(0, 10000) == 5 && adc_to_units(1023, 65535) == 65503,
+          "adc_to_units %u %u %u", adc_to_units(1023, 10000), adc_to_units(512, 10000),
+          adc_to_units(0, 10000));
     report("regulator\n");
 }
 

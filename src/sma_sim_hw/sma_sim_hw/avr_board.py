@@ -46,8 +46,11 @@ DEFAULT_WATCHDOG_MS = 200
 WATCHDOG_RANGE_MS = (10, 60_000)
 PHYSICS_STEP_US = 1000
 HW_LIMIT = 2.0                      # A, the reference channel's rating (firmware HW_LIMIT_UNITS)
-SUPPLIES = (5.0, 12.0, 24.0)        # V, the supply is the smallest that drives the limit
+SUPPLIES = (5.0, 9.0, 12.0, 24.0)   # V, the supply is the smallest that drives the limit
 VOLTAGE_SCALES = (5.0, 10.0, 20.0)  # V at the ADC's full scale (difference-amplifier gain)
+# V: above it the unity-gain difference amplifier's inputs leave its 5 V rail (common mode
+# V_S / 2), so the 5 V scale is not used
+UNITY_GAIN_MAX_SUPPLY = 9.0
 CURRENT_SCALES = (1.0, 2.5)         # A at the ADC's full scale (shunt x sense-amplifier gain)
 REGULATOR_LOOP_GAIN = 0.3           # fraction of the current error corrected per conversion
 MCU_CHANNELS = {'atmega2560': 12, 'atmega328p': 3}
@@ -127,8 +130,9 @@ def wiring_for(limits: Sequence[float], rest_resistance: Sequence[float], max_on
     """The reference wiring (firmware/README.md) for wires of ``rest_resistance`` [Ω].
 
     The supply drives every limit [A] through 1.3 times the rest resistance plus 0.5 V of
-    shunt and switch drop; the voltage full scale covers 1.25 times the rest voltage at the
-    limit; the regulator gain makes one conversion correct REGULATOR_LOOP_GAIN of the error.
+    shunt and switch drop; the voltage full scale covers 1.15 times the rest voltage at the
+    limit (the 5 V scale only up to a 9 V supply); the regulator gain makes one conversion
+    correct REGULATOR_LOOP_GAIN of the error.
 
     Raises
     ------
@@ -145,7 +149,8 @@ def wiring_for(limits: Sequence[float], rest_resistance: Sequence[float], max_on
     if not all(math.isfinite(r) and r > 0.0 for r in ohms):
         raise ValueError(f'rest resistances must be positive and finite, got {ohms!r}')
     supply = _smallest(SUPPLIES, max(1.3 * a * r + 0.5 for a, r in zip(limits, ohms)))
-    voltage_fs = _smallest(VOLTAGE_SCALES, max(1.25 * a * r for a, r in zip(limits, ohms)))
+    scales = VOLTAGE_SCALES if supply <= UNITY_GAIN_MAX_SUPPLY else VOLTAGE_SCALES[1:]
+    voltage_fs = _smallest(scales, max(1.15 * a * r for a, r in zip(limits, ohms)))
     current_fs = _smallest(CURRENT_SCALES, max(limits) / 0.9)
     ki = tuple(min(max(int(round(REGULATOR_LOOP_GAIN * 2 ** 24 * r / (supply * 1e4))), 1),
                    0xFFFF) for r in ohms)

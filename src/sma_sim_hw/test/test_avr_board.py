@@ -17,10 +17,12 @@ pytestmark = pytest.mark.timeout(60)
 
 def test_reference_wiring_for_goergen_and_the_fish() -> None:
     goergen = wiring_for([0.6] * 3, [6.85] * 3, 3)
-    # 1.3 * 0.6 A * 6.85 Ω + 0.5 V = 5.8 V: the 12 V supply; 1.25 * 4.1 V: the 10 V scale
-    assert (goergen.supply, goergen.voltage_fs, goergen.current_fs) == (12.0, 10.0, 1.0)
+    # 1.3 * 0.6 A * 6.85 Ω + 0.5 V = 5.8 V: the 9 V supply; 1.15 * 4.1 V: the 5 V scale
+    assert (goergen.supply, goergen.voltage_fs, goergen.current_fs) == (9.0, 5.0, 1.0)
     # one conversion corrects 0.3 of the error: ki = 0.3 * 2^24 * R / (V * 1e4)
-    assert goergen.ki == (round(0.3 * 2 ** 24 * 6.85 / 12e4),) * 3
+    assert goergen.ki == (round(0.3 * 2 ** 24 * 6.85 / 9e4),) * 3
+    fish = wiring_for([0.6] * 6, [12.5] * 6, 6)                    # 10.25 V: 12 V, 10 V scale
+    assert (fish.supply, fish.voltage_fs) == (12.0, 10.0)
     assert wiring_for([1.0], [4.0], 1).current_fs == 2.5          # 1 A is above 0.9 A
     with pytest.raises(ValueError, match='outside'):
         wiring_for([2.5], [4.0], 1)                              # above the 2 A rating
