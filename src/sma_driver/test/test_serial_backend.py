@@ -624,8 +624,8 @@ def _fish_loop(robot):
 # true wire strain [1]: Goergen's ε_T is 4 %; the fish's wires are prestrained 7 % and the
 # passive one is stretched by the bending by less than 0.2 %). The fish's bound is wider: at
 # its 50 mA floor a voltage step of the 10-bit ADC (10 V scale) is 1.6 % of the wire voltage,
-# and the image reads the floor's resistance 1-2 % high there (firmware/README.md), so the
-# head settles 0-2 deg above its setpoint.
+# and the image's readings there scatter by 1.8 % (firmware/README.md), so the head settles
+# up to 2 deg off its setpoint.
 LOOPS = {'goergen_3wire': (_goergen_loop, 10.0, 1.5, 0.035),
          'fish_3segment': (_fish_loop, 8.0, 3.5, 0.072)}
 
