@@ -5,7 +5,7 @@
  *
  * Interrupts: USART receive (bytes into a ring buffer), USART data register empty (reply
  * bytes out), ADC conversion complete (the conversion sequence: the current of every channel,
- * each followed by that channel's regulator update, then one channel's wire voltage), the
+ * each followed by that channel's regulator update, and one channel's wire voltage), the
  * board clock's overflow (4 us resolution). The main loop runs the receiver, the protocol
  * and the watchdog, and resets the AVR watchdog timer (60 ms: a hung firmware resets the chip,
  * whose pins then float and the gate pull-downs switch every channel off).
@@ -43,8 +43,19 @@ static const uint8_t *volatile tx_ptr;
 static volatile uint16_t tx_left;
 static volatile uint32_t clock_overflows;
 
-static uint8_t adc_slot;            /* 0 .. n-1: current of channel slot; n: a voltage */
+/* A round of n + 1 conversions: every channel's current, and one channel's wire voltage just
+ * before that channel's current (so the two are taken 1 conversion apart, with no duty
+ * change in between: the resistance pairs them); the voltage channel rotates every round. */
+static uint8_t adc_slot;            /* 0 .. n */
 static uint8_t adc_voltage_channel;
+
+/* The channel converted in slot s; returns 1 for its voltage, 0 for its current. */
+static inline uint8_t slot_channel(uint8_t s, uint8_t *ch)
+{
+    uint8_t v = adc_voltage_channel;
+    *ch = s <= v ? s : (uint8_t)(s - 1);
+    return s == v;
+}
 
 void early_init(void) __attribute__((naked, used, section(".init3")));
 void early_init(void)
@@ -112,22 +123,19 @@ static void pwm_write(uint8_t k, uint8_t pwm)
 ISR(ADC_vect, ISR_NOBLOCK)
 {
     uint16_t counts = ADC;
-    uint8_t n = board.cfg.channels;
-    if (adc_slot < n) {
-        uint16_t current = adc_to_units(counts, analog.current_full_scale);
-        pwm_write(adc_slot, regulator_current(&reg[adc_slot], current));
-        adc_slot++;
-    } else {
-        regulator_voltage(&reg[adc_voltage_channel],
-                          adc_to_units(counts, analog.voltage_full_scale));
+    uint8_t n = board.cfg.channels, ch;
+    if (slot_channel(adc_slot, &ch))
+        regulator_voltage(&reg[ch], adc_to_units(counts, analog.voltage_full_scale));
+    else
+        pwm_write(ch, regulator_current(&reg[ch], adc_to_units(counts,
+                                                               analog.current_full_scale)));
+    if (++adc_slot > n) {
+        adc_slot = 0;
         if (++adc_voltage_channel >= n)
             adc_voltage_channel = 0;
-        adc_slot = 0;
     }
-    if (adc_slot < n)
-        adc_select(0, adc_slot);
-    else
-        adc_select(1, adc_voltage_channel);
+    uint8_t voltage = slot_channel(adc_slot, &ch);
+    adc_select(voltage, ch);
     ADCSRA |= _BV(ADSC);
 }
 
@@ -224,7 +232,7 @@ static void hardware_init(void)
     UCSR0B = _BV(RXEN0) | _BV(TXEN0) | _BV(RXCIE0);
     adc_slot = 0;
     adc_voltage_channel = 0;
-    adc_select(0, 0);
+    adc_select(1, 0);
     ADCSRA = _BV(ADEN) | _BV(ADIE) | ADC_PRESCALER | _BV(ADSC);
 }
 

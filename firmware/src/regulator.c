@@ -16,6 +16,8 @@ void regulator_init(regulator_t *r, uint16_t ki, uint16_t limit)
     r->voltage_f = 0;
     r->current_v = 0;
     r->current_raw = 0;
+    r->voltage_raw = 0;
+    r->voltage_pending = 0;
     r->open = 0;
     r->trips = 0;
 }
@@ -48,6 +50,11 @@ uint8_t regulator_current(regulator_t *r, uint16_t current)
 {
     filter(&r->current_f, current, REG_FILTER_SHIFT);
     r->current_raw = current;
+    if (r->voltage_pending) {
+        r->voltage_pending = 0;
+        filter(&r->voltage_f, r->voltage_raw, REG_VOLTAGE_SHIFT);
+        filter(&r->current_v, current, REG_VOLTAGE_SHIFT);
+    }
     if (r->setpoint == 0) {
         r->duty = 0;
         return 0;
@@ -76,8 +83,8 @@ uint8_t regulator_current(regulator_t *r, uint16_t current)
 
 void regulator_voltage(regulator_t *r, uint16_t voltage)
 {
-    filter(&r->voltage_f, voltage, REG_VOLTAGE_SHIFT);
-    filter(&r->current_v, r->current_raw, REG_VOLTAGE_SHIFT);
+    r->voltage_raw = voltage;
+    r->voltage_pending = 1;
 }
 
 static uint16_t rounded(uint32_t fixed)

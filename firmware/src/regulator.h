@@ -29,6 +29,8 @@ typedef struct {
     uint32_t voltage_f;     /* filtered voltage, mV << REG_FRACTION_BITS */
     uint32_t current_v;     /* the current at the voltage conversions, filtered like them */
     uint16_t current_raw;   /* the last current conversion, 0.1 mA */
+    uint16_t voltage_raw;   /* a voltage conversion waiting for the next current one, mV */
+    uint8_t voltage_pending;
     uint8_t open;           /* full duty and under a tenth of the setpoint */
     uint8_t trips;          /* over-current cuts since the last setpoint change (saturating) */
 } regulator_t;
@@ -38,8 +40,9 @@ void regulator_init(regulator_t *r, uint16_t ki, uint16_t limit);
 void regulator_set(regulator_t *r, uint16_t setpoint);
 /* One current conversion (0.1 mA); returns the new duty as 0 .. 255 PWM counts of 256. */
 uint8_t regulator_current(regulator_t *r, uint16_t current);
-/* One voltage conversion (mV); the resistance pairs it with the channel's last current
- * conversion, both through the same filter, so V/I stays right while the current moves. */
+/* One voltage conversion (mV), taken just before a current conversion of the channel: the
+ * pair goes through the same filter at that current conversion, so V/I stays right while the
+ * current moves (and the regulator's duty steps cancel out of it). */
 void regulator_voltage(regulator_t *r, uint16_t voltage);
 /* Filtered values rounded to protocol units, and V/I in micro-ohm (or invalid). */
 uint16_t regulator_mean_current(const regulator_t *r);

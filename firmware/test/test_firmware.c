@@ -289,11 +289,13 @@ static void test_regulator(void)
     CHECK(abs((int)regulator_mean_current(&r) - 3000) <= 30, "filtered current %u",
           regulator_mean_current(&r));
     /* resistance from the filtered values: 1.68 V / 0.3 A = 5.6 ohm */
-    for (int k = 0; k < 40; k++)
+    for (int k = 0; k < 40; k++) {          /* each voltage pairs with the next current */
         regulator_voltage(&r, 1680);
+        regulator_current(&r, 3000);
+    }
     uint32_t micro = regulator_resistance(&r);
-    CHECK(fabs(micro * 1e-6 - 1.68 / (r.current_raw * 1e-4)) < 2e-3,
-          "resistance %u micro-ohm", (unsigned)micro);
+    CHECK(fabs(micro * 1e-6 - 5.6) < 2e-3, "resistance %u micro-ohm", (unsigned)micro);
+    CHECK(regulator_mean_voltage(&r) == 1680, "voltage %u", regulator_mean_voltage(&r));
     /* setpoint 0: no duty at all, at once */
     regulator_set(&r, 0);
     CHECK(regulator_current(&r, 3000) == 0 && r.duty == 0, "duty after setpoint 0");
@@ -312,8 +314,8 @@ static void test_regulator(void)
     /* no sensing below 5 mA */
     regulator_init(&r, ki, 6000);
     for (int k = 0; k < 100; k++) {
-        regulator_current(&r, 40);
         regulator_voltage(&r, 200);
+        regulator_current(&r, 40);
     }
     CHECK(regulator_resistance(&r) == PROTO_RESISTANCE_INVALID, "resistance at 4 mA");
     /* the middle of each step: (counts + 1/2) * 10000 / 1024, rounded */

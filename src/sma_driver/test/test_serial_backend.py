@@ -624,8 +624,7 @@ def _fish_loop(robot):
 # true wire strain [1]: Goergen's ε_T is 4 %; the fish's wires are prestrained 7 % and the
 # passive one is stretched by the bending by less than 0.2 %). The fish's bound is wider: at
 # its 50 mA floor a voltage step of the 10-bit ADC (10 V scale) is 1.6 % of the wire voltage,
-# and the image's readings there scatter by 1.8 % (firmware/README.md), so the head settles
-# up to 2 deg off its setpoint.
+# and through the image the head settles 1.5-1.7 deg above its setpoint (firmware/README.md).
 LOOPS = {'goergen_3wire': (_goergen_loop, 10.0, 1.5, 0.035),
          'fish_3segment': (_fish_loop, 8.0, 3.5, 0.072)}
 
@@ -637,9 +636,9 @@ def test_closed_loop_through_the_image_bends_the_true_robot(board_factory, tmp_p
     """sma_control's self-sensing controller, at 50 Hz on the board's samples, drives the
     robot through the firmware image (Goergen: the 328P, the fish: the 2560): the simulator's
     true bending of the first section reaches the setpoint (and its direction) and holds it,
-    no wire strained too far. Measured: Goergen 14.7-14.9 deg for 15, RMS 0.55-0.73 deg; the
-    fish 19.0-22.2 deg for 20, RMS 0.66-3.3 deg (the 10-bit ADC; on the simulator's own
-    12-bit ADC model sma_control's tests reach 0.4 deg)."""
+    no wire strained too far. Measured: Goergen 15.2-15.3 deg for 15, RMS 0.21-0.33 deg; the
+    fish 21.5-21.7 deg for 20, RMS 1.5-1.75 deg (on the simulator's own 12-bit ADC model
+    sma_control's fish test settles within 0.4 deg)."""
     robot = load_robot(robot_id)
     setup, seconds, bound, strain_bound = LOOPS[robot_id]
     truth_path = tmp_path / 'truth.csv'
