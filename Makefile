@@ -45,6 +45,18 @@ $(FOXGLOVE_CLIENT)/node_modules/.installed: $(FOXGLOVE_CLIENT)/package.json $(FO
 		cd $(FOXGLOVE_CLIENT) && npm ci --no-audit --no-fund --loglevel=error && touch node_modules/.installed; \
 	else echo "npm not found: the Foxglove client tests will be skipped (install node >= 18 with npm)"; fi
 
+# Reference firmware (firmware/README.md): the AVR toolchain and simavr from Debian when they are
+# missing (as root, as CI runs), then the images, host unit tests and simavr harness in
+# firmware/build/ (the firmware tests of `make test` run them).
+FIRMWARE_DEBS := gcc-avr avr-libc binutils-avr simavr libsimavr-dev libsimavrparts1
+.PHONY: firmware
+setup: firmware
+firmware:
+	@if ! command -v avr-gcc >/dev/null || ! test -f /usr/include/simavr/sim_avr.h; then \
+		if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq --no-install-recommends $(FIRMWARE_DEBS) >/dev/null; \
+		else echo "firmware: install $(FIRMWARE_DEBS) (apt-get, as root); until then the firmware tests skip"; fi; fi
+	@if command -v avr-gcc >/dev/null && test -f /usr/include/simavr/sim_avr.h; then $(MAKE) -C firmware --no-print-directory; fi
+
 demo: setup
 	$(ACTIVATE) && ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-71} python -m sma_bringup.demo --robot $(ROBOT) --output demo_output $(if $(LIVE),--foxglove)
 
