@@ -138,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         domain, claim = claim_domain_id()
     env = ros_environment(domain)
+    if env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST':
+        raise SystemExit('bench_foxglove: DDS must stay on loopback (LOCALHOST discovery)')
     os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
     params = str(params_file_for('goergen_3wire'))
     workdir = Path(tempfile.mkdtemp(prefix='bench_foxglove_'))

@@ -33,6 +33,7 @@ setup(
             'demo = sma_bringup.demo:main',
             'report = sma_bringup.report:main',
             'foxglove = sma_bringup.foxglove.bridge_main:main',
+            'robot = sma_bringup.robot:main',
         ],
     },
 )

@@ -1,10 +1,12 @@
 """``ros2 run sma_bringup sim``: the whole graph on the simulated robot, as processes.
 
 ``sim [--robot R] [--scenario S] [--set K=V ...] [--record DIR] [--duration S] [--hold]
-[--network] [--log-dir DIR] [--foxglove [--foxglove-port N] [--foxglove-wait S]]``
+[--network] [--log-dir DIR] [--one-process] [--foxglove [--foxglove-port N]
+[--foxglove-wait S]]``
 
 Starts ``sma_driver driver`` (backend sim), ``sma_control controller`` and ``sma_kinematics
-kinematics`` -- the executables ``ros2 run`` starts -- with the robot's parameter file
+kinematics`` -- the executables ``ros2 run`` starts; with ``--one-process`` the three nodes in
+one process, ``sma_bringup robot`` -- with the robot's parameter file
 (``share/sma_bringup/config/<robot>.yaml``), and waits until each is up: the driver's lifecycle
 state is *active* and ``wire_states`` flows, the controller publishes ``wire_strain``, the
 kinematics node offers ``sections`` (it publishes once the strains are finite). Then it
@@ -20,8 +22,9 @@ alone -- no controller, no kinematics -- and records ``wire_states``, ``current_
 simulator's truth and ``/diagnostics``: the bag ``python -m sma_control.calibration --bag``
 fits the self-sensing maps to. It then stops the children in this order:
 scenario, controller (which commands zero current as it exits), kinematics, driver (zero current
-on every channel, hardware closed), bridge, recorder (bag finalised), says why, and exits 0 --
-or 1 when a child died, failed to start, or exited with an error.
+on every channel, hardware closed; or the one robot process), bridge, recorder (bag
+finalised), says why, and exits 0 -- or 1 when a child died, failed to start, or exited with
+an error.
 
 DDS stays on this machine: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user set it
 (``--network`` keeps the user's or the DDS defaults); ``ROS_DOMAIN_ID`` when set, else a free id
@@ -59,7 +62,7 @@ CONTRACT_TOPICS = ('wire_states', 'current_command', 'wire_strain', 'sections', 
 #: What a scenario that drives the wires itself (no controller, no kinematics) records.
 OPEN_LOOP_TOPICS = ('wire_states', 'current_command', 'sim/sections', 'sim/tip_pose',
                     'sim/wires', '/diagnostics')
-STOP_ORDER = ('scenario', 'controller', 'kinematics', 'driver', 'foxglove', 'record')
+STOP_ORDER = ('scenario', 'controller', 'kinematics', 'driver', 'robot', 'foxglove', 'record')
 FOXGLOVE_PORT = 8765
 LAYOUT_FILE = 'foxglove_layout.json'
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -85,6 +88,7 @@ class SimOptions:
     foxglove: bool = False
     foxglove_port: int = FOXGLOVE_PORT
     foxglove_wait: float = 0.0
+    one_process: bool = False
 
 
 def params_file_for(robot: str) -> Path | None:
@@ -250,8 +254,13 @@ def run(opts: SimOptions, out: Any = None) -> int:
         probe = GraphProbe(domain)
         args = node_args(opts.robot, params)
         open_loop = scenario is not None and scenario.currents is not None
-        sup.start(ChildSpec('driver', 'sma_driver', 'driver', args))
-        if not open_loop:
+        if open_loop:
+            sup.start(ChildSpec('driver', 'sma_driver', 'driver', args))
+        elif opts.one_process:
+            sup.start(ChildSpec('robot', 'sma_bringup', 'robot', (
+                '--robot', opts.robot, *(('--params-file', str(params)) if params else ()))))
+        else:
+            sup.start(ChildSpec('driver', 'sma_driver', 'driver', args))
             sup.start(ChildSpec('controller', 'sma_control', 'controller', args))
             sup.start(ChildSpec('kinematics', 'sma_kinematics', 'kinematics', args))
         wait = opts.ready_timeout
@@ -376,6 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f'timeout of each start-up stage [s] (default {READY_TIMEOUT:g})')
     parser.add_argument('--domain-id', type=int, default=None,
                         help='ROS domain id (default: $ROS_DOMAIN_ID, else a free one)')
+    parser.add_argument('--one-process', action='store_true',
+                        help='run driver, controller and kinematics as three nodes in one '
+                             'process (ros2 run sma_bringup robot) instead of three processes')
     parser.add_argument('--foxglove', action='store_true',
                         help='also run the Foxglove bridge (view only, 127.0.0.1) and print '
                              'the address to open')
@@ -441,7 +453,7 @@ def parse_args(argv: Sequence[str] | None) -> SimOptions:
                       params_file=a.params_file, log_dir=a.log_dir,
                       ready_timeout=a.ready_timeout, domain_id=a.domain_id,
                       foxglove=a.foxglove, foxglove_port=a.foxglove_port,
-                      foxglove_wait=a.foxglove_wait)
+                      foxglove_wait=a.foxglove_wait, one_process=a.one_process)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

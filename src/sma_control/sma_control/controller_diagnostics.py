@@ -19,6 +19,7 @@ from sma_kinematics.parameters import status_name
 
 from .autotune import Autotuner
 from .controller_parameters import ControllerSettings
+from .driver_status import DriverWatch
 from .setpoints import SetpointStore
 from .supervision import (CallbackErrors, InputWatch, KinematicsWatch, OutputGuard,
                           WireSupervisor)
@@ -48,6 +49,7 @@ class ControllerParts:
     autotuner: Autotuner
     name: str = f'/{NODE_NAME}'                 # the node's fully qualified name
     hardware_id: str = ''                       # names the robot (empty: the robot id)
+    driver: DriverWatch | None = None           # what the driver says of its currents
 
     def status(self, level: int, task: str, message: str = '') -> DiagnosticStatus:
         """An empty status of ``task`` at ``level``, named and with the hardware id."""
@@ -75,6 +77,10 @@ def _condition(p: ControllerParts, settings: ControllerSettings, out: LoopOutput
     if now - guard.last_nonfinite_time < OUTPUT_ERROR_TIME:
         return ERROR, (f'non-finite current for {guard.last_nonfinite} replaced by 0 A '
                        f'({guard.nonfinite_outputs} so far)')
+    not_driving = p.driver.not_driving(now) if p.driver is not None else ''
+    if not_driving:
+        return WARN, (f'driver drives no current ({not_driving}): wires not judged, shape '
+                      f'published unknown')
     if p.wires.failed:
         j = next(iter(p.wires.failed))
         return ERROR, f'wire {p.description.wire_ids[j]!r} {p.wires.failed[j]}'
@@ -118,6 +124,7 @@ def node_status(p: ControllerParts, settings: ControllerSettings, out: LoopOutpu
         'autotune_result': p.autotuner.last_result,
         'feed_forward_busy': str(p.loop.busy).lower(),
         'failed_wires': ' '.join(d.wire_ids[j] for j in p.wires.failed),
+        'driver': p.driver.summary(now) if p.driver is not None else 'no status',
         'wire_failures': p.wires.failures,
         'internal_errors': p.errors.count,
         'last_internal_error': p.errors.last,

@@ -9,15 +9,20 @@ stamp and decimated to ``control_rate``: event-driven, the controller acts on ev
 moment it arrives and the PID integrates the true sample period.
 
 Publishes ``current_command`` (std_msgs/Float64MultiArray, A per wire in description order),
-``wire_strain`` (JointState, ``position`` = self-sensed strain [1], the sample's stamp),
+``wire_strain`` (JointState, ``position`` = self-sensed strain [1], the sample's stamp; NaN
+for a wire without a reading for more than ``stale_timeout``, and for every wire once the
+input goes stale: the shape is unknown, not the last one sensed),
 ``~/state`` (JointState for plotting, layout in :mod:`~sma_control.state_topic`) and
 ``/diagnostics``.
 Subscribes ``setpoint/sections`` (``<section>/kappa`` [1/m], ``<section>/phi`` [rad]),
 ``setpoint/wires`` (target resistance [Ω] per wire id) and ``sections`` (the kinematics node's
-answer to ``wire_strain``). Services ``~/autotune`` and ``~/clear`` (std_srvs/Trigger: drop
-every setpoint, reset failed wires). Supervision runs on the steady clock whatever
-``use_sim_time`` says (ROS time only stamps messages). No callback exception ends the spin: it
-is caught, counted, logged (throttled) and reported; a failed control step commands zero.
+answer to ``wire_strain``) and ``/diagnostics`` (the status of ``driver_node``: while the
+driver says it drives no current -- e-stop, disabled, not active -- wires without a reading are
+not taken for broken; :mod:`~sma_control.driver_status`). Services ``~/autotune`` and
+``~/clear`` (std_srvs/Trigger: drop every setpoint, reset failed wires). Supervision runs on
+the steady clock whatever ``use_sim_time`` says (ROS time only stamps messages). No callback
+exception ends the spin: it is caught, counted, logged (throttled) and reported; a failed
+control step commands zero.
 
 The parts, none of them using rclpy: parameters and settings in
 :mod:`~sma_control.controller_parameters`, the control step in
@@ -44,7 +49,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from sma_kinematics.parameters import declare, integers_as_doubles, robot_hardware_id
+from sma_kinematics.parameters import (declare, integers_as_doubles, robot_hardware_id,
+                                       status_name)
 from sma_kinematics.robot_description import load_robot
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
@@ -60,6 +66,7 @@ from .controller_parameters import (CONTROL_RATE_RANGE, PRESET_PARAMETER, SETTIN
                                     check_sim_time, declarations, load_runtime_sensing,
                                     load_sensing)
 from .controller_step import ControlStep
+from .driver_status import DriverWatch
 from .errors import ControlError, SetpointError
 from .feedforward import preset_times
 from .loop import ControlLoop, LoopConfig
@@ -110,6 +117,7 @@ class ControllerNode(Node):
         self.executor_kind = check_executor(self.declare_parameter(*startup['executor']).value)
         self.thread_priority = self.declare_parameter(*startup['thread_priority']).value
         hardware_id = self.declare_parameter(*startup['hardware_id']).value
+        driver_node = self.declare_parameter(*startup['driver_node']).value
         self.description = d = load_robot(robot)
         self.wire_ids = list(d.wire_ids)
         self.n = len(self.wire_ids)
@@ -133,6 +141,7 @@ class ControllerNode(Node):
         self.output_guard = OutputGuard(self.wire_ids)
         self.errors = CallbackErrors(self._throttled, self._now)
         self.kinematics = KinematicsWatch()
+        self.driver = DriverWatch(status_name(self._resolve_node(driver_node), 'driver'))
         self.setpoints = SetpointStore(self.loop, d, self._reject, self._on_clamp,
                                        self._event_diagnostics)
         self.autotuner = Autotuner(self.loop, d, nominal_resistance(d), self.get_logger(),
@@ -143,7 +152,7 @@ class ControllerNode(Node):
         self._parts = ControllerParts(
             d, self.loop, self.inputs, self.setpoints, self.wires, self.output_guard,
             self.errors, self.kinematics, self.autotuner, self.get_fully_qualified_name(),
-            robot_hardware_id(hardware_id, self.get_namespace(), d.id))
+            robot_hardware_id(hardware_id, self.get_namespace(), d.id), self.driver)
         self._steps = 0
         self._last_output: LoopOutput | None = None
         self._last_state_pub = -math.inf
@@ -165,6 +174,8 @@ class ControllerNode(Node):
                                  guard(SECTIONS, self._on_section_setpoint), setpoints)
         self.create_subscription(JointState, WIRES, guard(WIRES, self._on_wire_setpoint),
                                  setpoints)
+        self.create_subscription(DiagnosticArray, '/diagnostics',
+                                 guard('/diagnostics', self._on_diagnostics), reliable)
         # raw: only the arrival time matters (no deserialisation)
         self.create_subscription(JointState, 'sections', guard('sections', self._on_sections),
                                  qos_profile_sensor_data, raw=True)
@@ -315,6 +326,24 @@ class ControllerNode(Node):
                                f'setpoints')
         self._publish_diagnostics()
 
+    def _resolve_node(self, name: str) -> str:
+        """Fully qualified name of node ``name`` (relative: in this node's namespace)."""
+        if name.startswith('/'):
+            return name
+        return f"{self.get_namespace().rstrip('/')}/{name}"
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """The driver's status: whether it drives the commanded currents."""
+        if not self.driver.take(msg.status, self._now()):
+            return
+        if self.driver.reason:
+            self.get_logger().warning(
+                f'driver drives no current ({self.driver.reason}): wires not judged, shape '
+                f'published unknown until it drives again')
+        else:
+            self.get_logger().info('driver drives the commanded currents again')
+        self._publish_diagnostics()
+
     # the control step ---------------------------------------------------------------------
     def _on_wire_states(self, msg: JointState) -> None:
         arrival = self._now()
@@ -338,7 +367,8 @@ class ControllerNode(Node):
         stamp = _stamp_seconds(msg.header.stamp) or arrival
         if resumed:
             self.get_logger().info('wire_states fresh again: control resumes')
-        step = self._step.run(stamp, r, i, self.settings, self._last_currents)
+        step = self._step.run(stamp, r, i, self.settings, self._last_currents,
+                              driving=not self.driver.not_driving(arrival))
         if step is None:
             return                                       # decimated to control_rate
         currents, out, last = step
@@ -392,12 +422,16 @@ class ControllerNode(Node):
             self._publish_diagnostics()
 
     def _watch_input(self) -> None:
-        """Steady-clock timer: no valid sample for ``stale_timeout`` -> zero once, ERROR."""
+        """Steady-clock timer: no valid sample for ``stale_timeout`` -> zero once, the shape
+        unknown (NaN ``wire_strain``) once, ERROR."""
         gap = self.inputs.expire(self._now(), self.settings.stale_timeout)
         if gap is None:
             return
         self._command_msg.data = _float_array(np.zeros(self.n))
         self.pub_command.publish(self._command_msg)
+        self._strain_msg.header.stamp = self.get_clock().now().to_msg()
+        self._strain_msg.position = _float_array(np.full(self.n, math.nan))
+        self.pub_strain.publish(self._strain_msg)
         self.get_logger().error(self.inputs.stale_message(gap, self.settings.stale_timeout))
         self.autotuner.finish(self.settings, error='wire_states went stale during the step')
         self._publish_diagnostics()

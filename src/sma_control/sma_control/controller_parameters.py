@@ -84,6 +84,10 @@ STARTUP_PARAMETERS = (
                   '1-99 (0: the normal scheduler); needs CAP_SYS_NICE or an rtprio limit', 0,
                   *THREAD_PRIORITY_RANGE, read_only=True),
     ParameterSpec('hardware_id', _S, HARDWARE_ID_TEXT, '', read_only=True),
+    ParameterSpec('driver_node', _S, 'the driver node whose /diagnostics status says when it '
+                  'drives no current (e-stop, disabled, not active): then the wires are not '
+                  "taken for broken and the shape is published unknown; a relative name is "
+                  "in this node's namespace", 'sma_driver', read_only=True),
 )
 
 #: the parameters :class:`ControllerSettings` is built from, in declaration order
@@ -382,6 +386,8 @@ parameters (-p NAME:=VALUE):
   robot            shipped robot id (goergen_3wire, fish_3segment, atbr_tendril) or YAML path
   executor         events (default, rclpy.experimental.EventsExecutor) or single
   thread_priority  SCHED_FIFO priority 1-99 of every thread (default 0: normal scheduler)
+  driver_node      the driver whose /diagnostics status says when it drives no current
+                   (default sma_driver, in this node's namespace)
   control_rate     control steps per second [Hz] (wire_states decimated to it)
   kp, ti, td       PID gains [A per unit strain], [s] (ti 0 = no integral), [s]
   max_current      output limit of every wire [A] (never above the description limit)

@@ -45,11 +45,13 @@ class ControlStep:
         self.last_stamp: float | None = None        # s, stamp of the last control step
 
     def run(self, stamp: float, r: np.ndarray, i: np.ndarray, settings: ControllerSettings,
-            commanded: np.ndarray) -> tuple[np.ndarray, LoopOutput | None, float | None] | None:
+            commanded: np.ndarray, driving: bool = True
+            ) -> tuple[np.ndarray, LoopOutput | None, float | None] | None:
         """One sample stamped ``stamp`` [s] with resistances ``r`` [Ω] and currents ``i``
         [A], ``commanded`` [A] the currents last published: ``(currents [A] to publish, the
         loop's output or None if the step failed, the stamp of the step before or None)``,
-        or None when the sample is decimated away."""
+        or None when the sample is decimated away. While the driver is not ``driving`` (it
+        says so: e-stop, disabled, not active) a wire without a reading is not failed."""
         last = self.last_stamp
         if not self._decimator.due(stamp, 1.0 / settings.control_rate, last):
             return None
@@ -58,7 +60,9 @@ class ControlStep:
         loop = self._loop
         if self._setpoints.pending:
             self._setpoints.apply_pending()
-        if not loop.feed_forward and self._autotuner.run is None:
+        if not driving:
+            self._wires.pause()
+        elif not loop.feed_forward and self._autotuner.run is None:
             self._wires.check(stamp, r, commanded, settings.stale_timeout)
         try:
             if loop.feed_forward and last is not None and stamp >= last \

@@ -332,7 +332,7 @@ class ControlLoop:
                               stale=True, flags=(f'sample dropped: {describe_faults(faults)}',),
                               extra={'dropped': faults})
             strains = (self._queue.strains() if self._queue is not None
-                       else sig.filtered.copy())
+                       else self._sensed_strains())
             return LoopOutput(sig.last_currents.copy(), strains, state)
         r = np.where(np.isfinite(r) & (r > 0.0), r, np.nan)
         flags = self._pending_flags
@@ -382,7 +382,7 @@ class ControlLoop:
         nan = np.full(self._n, np.nan)
         state = LoopState(now, nan, r, nan, nan, nan, nan, (WireMode.HOLD,) * self._n,
                           stale=True, flags=tuple(flags))
-        return LoopOutput(self._sig.last_currents.copy(), self._sig.filtered.copy(), state)
+        return LoopOutput(self._sig.last_currents.copy(), self._sensed_strains(), state)
 
     def _closed_loop(self, r: NDArray, i_meas: NDArray, dt: float, now: float,
                      flags: list[str], stale: bool) -> LoopOutput:
@@ -412,7 +412,14 @@ class ControlLoop:
         state = LoopState(now, rec.sp, rec.meas, err, rec.p, rec.i, rec.d,
                           tuple(rec.modes), stale=stale, flags=tuple(flags),
                           extra={'sensed_arcs': tuple(arcs)})
-        return LoopOutput(out.copy(), sig.filtered.copy(), state)
+        return LoopOutput(out.copy(), self._sensed_strains(), state)
+
+    def _sensed_strains(self) -> NDArray:
+        """The self-sensed strains [1] to publish: NaN for a wire without a reading for more
+        than ``stale_timeout`` (no sensing current: its section's shape is unknown, not the
+        last one sensed)."""
+        sig = self._sig
+        return np.where(sig.unmeasured > self.config.stale_timeout, np.nan, sig.filtered)
 
     def _sensed_arcs(self, eps: NDArray) -> list[Arc | None]:
         """Section arcs from the self-sensed strains (None for a section with a NaN wire)."""

@@ -223,6 +223,11 @@ class WireSupervisor:
         self._readable_since[j] = np.nan
         self._on_fail(j)
 
+    def pause(self) -> None:
+        """The driver drives no current (it says why): no reading is missed, the timers of
+        wires not yet failed restart."""
+        self._unmeasured_since[:] = np.nan
+
     def reset(self) -> list[int]:
         """Forget every failure (``~/clear``); the wires that had failed."""
         recovered = list(self.failed)

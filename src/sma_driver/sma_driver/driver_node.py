@@ -779,6 +779,18 @@ class DriverNode(LifecycleNode):
         return response
 
 
+def autostart(node: DriverNode, stop: StopSignals) -> str:
+    """Configure and activate ``node`` when its ``autostart`` parameter is set (and no stop
+    signal came first); why configuring failed, '' when it did not."""
+    if node.config.autostart and not stop.is_set():
+        node.trigger_configure()
+        if node.configure_error:
+            return node.configure_error
+        if not stop.is_set():
+            node.trigger_activate()
+    return ''
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run sma_driver driver``; returns the exit code.
 
@@ -801,14 +813,10 @@ def main(args: list[str] | None = None) -> int:
                     rclpy.exceptions.ParameterException, ValueError, TypeError) as exc:
                 print(f'sma_driver: error: {exc}'.splitlines()[0], file=sys.stderr)
                 return EXIT_BAD_CONFIG
-            if node.config.autostart and not stop.is_set():
-                node.trigger_configure()
-                if node.configure_error:
-                    print(f'sma_driver: error: {node.configure_error}'.splitlines()[0],
-                          file=sys.stderr)
-                    return EXIT_BAD_CONFIG
-                if not stop.is_set():
-                    node.trigger_activate()
+            error = autostart(node, stop)
+            if error:
+                print(f'sma_driver: error: {error}'.splitlines()[0], file=sys.stderr)
+                return EXIT_BAD_CONFIG
             executor = make_executor(node.config.executor)
             executor.add_node(node)
             set_thread_priority(node.config.thread_priority, node.get_logger())

@@ -22,8 +22,15 @@ instead of converting hundreds of message fields, so a timer callback holds the 
 a fraction of a millisecond.
 
 and ``/diagnostics`` (one status for the node) every ``diagnostics_period`` seconds. Invalid
-input (unknown, missing or duplicate names, wrong lengths, NaN/inf, strains no configuration
-can produce) is dropped with a throttled warning and counted; the node never dies on input.
+input (unknown, missing or duplicate names, wrong lengths, inf, strains no configuration can
+produce) is dropped with a throttled warning and counted; the node never dies on input.
+
+A NaN strain is a wire that is not measured (no sensing current: e-stop, a driver that is not
+active, a fault; the controller says so). Its section's shape is unknown: ``sections`` carries
+NaN for its kappa, phi and length, ``tip_pose`` NaN position and orientation (every frame from
+that section to the tip is unknown), ``backbone`` is published once empty and ``markers`` once
+as DELETEALL, so that no viewer shows a stale robot, and the diagnostics status is WARN
+``shape unknown`` until every wire is measured again.
 
 All kinematics is in :mod:`sma_kinematics.mappings` (one ``StrainSolver`` built at start) and
 :mod:`sma_kinematics.transforms`; message conversion in :mod:`sma_kinematics.messages` and
@@ -54,8 +61,10 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from sensor_msgs.msg import JointState
-from visualization_msgs.msg import MarkerArray
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 
+from .arc import Arc
 from .errors import RobotDescriptionError
 from .mappings import StrainSolver
 from .markers import MarkerBuilder
@@ -138,8 +147,11 @@ class KinematicsNode(Node):
         self._last_drop = ''
         self._dropped_reported = 0
         self._received_reported = 0
-        self._last_solution: tuple | None = None     # (strains, arcs, tips) of the last input
+        self._last_solution: tuple | None = None     # (strains, arcs, tips, unknown) of the last
         self._latest: tuple | None = None            # (stamp, strains, arcs, tips) published
+        self._unknown: tuple[int, ...] = ()           # sections of the last input not measured
+        self._unknown_inputs = 0
+        self._display_cleared = False
         # Number of the input each display output last showed (``_published`` counts inputs).
         self._shown = {'backbone': 0, 'markers': 0}
         self._display_timers: dict[str, Any] = {}
@@ -287,7 +299,7 @@ class KinematicsNode(Node):
         publish = self._publish_backbone if what == 'backbone' else self._publish_markers
 
         def on_timer() -> None:
-            if self._latest is None or self._shown[what] == self._published:
+            if self._latest is None or self._shown[what] == self._published or self._unknown:
                 return       # nothing new since the last one: a held shape is not re-sent
             start = time.perf_counter()
             self._shown[what] = self._published
@@ -308,13 +320,15 @@ class KinematicsNode(Node):
         try:
             strains = self._decoder.decode(msg.name, msg.position)
             last = self._last_solution
-            if last is not None and np.array_equal(strains, last[0]):
+            if last is not None and np.array_equal(strains, last[0], equal_nan=True):
                 # A held shape (the tendril holds after heating): same strains, same answer.
-                arcs, tips = last[1], last[2]
+                arcs, tips, unknown = last[1], last[2], last[3]
             else:
-                arcs = self._solve(strains)
-                tips = robot_transforms(self.description, arcs)
-                self._last_solution = (strains, arcs, tips)
+                # a section with an unmeasured wire (NaN strain) is unknown: NaN arc, and
+                # NaN frames from it to the tip
+                arcs, unknown = self._solve.partial(strains)
+                tips = self._transforms(arcs, unknown)
+                self._last_solution = (strains, arcs, tips, unknown)
         except InputRejected as exc:
             self._drop(exc.reason, str(exc))
             return
@@ -329,8 +343,11 @@ class KinematicsNode(Node):
             self._pub_sections.publish(self._sections.fill(stamp, arcs))
             self._published += 1
             self._latest = (stamp, strains, arcs, tips)
+            self._note_unknown(unknown)
             c = self.config
-            if c.backbone_period == 0.0:
+            if unknown:
+                self._clear_display()
+            elif c.backbone_period == 0.0:
                 self._shown['backbone'] = self._published
                 self._publish_backbone()
             if c.publish_markers and c.markers_period == 0.0:
@@ -358,6 +375,47 @@ class KinematicsNode(Node):
             stamp, self._markers.values(arcs, tips, strains)))
         self._markers_sent += 1
 
+    def _transforms(self, arcs: list, unknown: tuple[int, ...]) -> np.ndarray:
+        """Section tip transforms of ``arcs``; NaN from the first ``unknown`` section on."""
+        if not unknown:
+            return robot_transforms(self.description, arcs)
+        sections = self.description.sections
+        tips = robot_transforms(self.description, [
+            Arc(0.0, 0.0, sections[i].length) if i in unknown else a
+            for i, a in enumerate(arcs)])
+        tips[unknown[0]:] = np.nan
+        return tips
+
+    def _note_unknown(self, unknown: tuple[int, ...]) -> None:
+        """Count and log the inputs whose shape is partly unknown (unmeasured wires)."""
+        if unknown:
+            self._unknown_inputs += 1
+        if unknown != self._unknown:
+            ids = [self.description.section_ids[i] for i in unknown]
+            if unknown:
+                self.get_logger().warning(
+                    f'shape unknown: sections {ids!r} have wires without sensing current '
+                    f'(NaN wire_strain); sections and tip_pose carry NaN for them, backbone and '
+                    f'markers are cleared')
+            else:
+                self.get_logger().info('shape measured again: every wire carries its strain')
+            self._unknown = unknown
+            self._display_cleared = False
+            self._publish_diagnostics()
+
+    def _clear_display(self) -> None:
+        """Once per unknown spell: an empty ``backbone`` and a DELETEALL ``markers``, so that
+        a viewer shows no stale robot."""
+        if self._display_cleared:
+            return
+        self._display_cleared = True
+        self._pub_backbone.publish(Path(header=Header(frame_id=self.config.base_frame_id,
+                                                      stamp=self._latest[0])))
+        if self.config.publish_markers:
+            self._pub_markers.publish(MarkerArray(markers=[Marker(
+                header=Header(frame_id=self.config.base_frame_id, stamp=self._latest[0]),
+                action=Marker.DELETEALL)]))
+
     def _drop(self, reason: str, text: str) -> None:
         self._dropped[reason] += 1
         self._last_drop = f'{reason}: {text}'
@@ -371,10 +429,15 @@ class KinematicsNode(Node):
         new_drops = dropped - self._dropped_reported
         new_inputs = self._received - self._received_reported
         self._dropped_reported, self._received_reported = dropped, self._received
+        unknown = [self.description.section_ids[i] for i in self._unknown]
         if new_drops:
             level = DiagnosticStatus.WARN
             message = (f'dropped {new_drops} of {new_inputs} wire_strain messages in the last '
                        f'{self.config.diagnostics_period:g} s; last: {self._last_drop}')
+        elif unknown:
+            level = DiagnosticStatus.WARN
+            message = (f'shape unknown: sections {unknown!r} have wires without sensing '
+                       f'current (published as NaN)')
         elif self._received == 0:
             level, message = DiagnosticStatus.OK, 'waiting for wire_strain'
         else:
@@ -383,6 +446,9 @@ class KinematicsNode(Node):
                   ('published', self._published), ('dropped', dropped),
                   *((f'dropped_{r}', n) for r, n in self._dropped.items()),
                   ('markers_published', self._markers_sent), ('last_drop', self._last_drop),
+                  ('shape', 'unknown' if unknown else 'measured'),
+                  ('unknown_sections', ' '.join(unknown)),
+                  ('unknown_inputs', self._unknown_inputs),
                   *self._timing_values()]
         return DiagnosticStatus(
             level=level, name=status_name(self.get_fully_qualified_name(), 'kinematics'),

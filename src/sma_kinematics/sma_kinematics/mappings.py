@@ -293,6 +293,7 @@ class StrainSolver:
         self.free_length = None if free_length is None else bool(free_length)
         g = wire_geometry(description)
         self._geometry = g
+        self._straight: NDArray | None = None             # strains of the straight robot
         n_w = len(description.wires)
         self._n_wires = n_w
         self._n_sections = len(description.sections)
@@ -378,6 +379,37 @@ class StrainSolver:
                 f'robot {self.description.id!r} has {self._n_wires} wires, got strains of '
                 f'shape {np.shape(strains)!r}')
         return list(map(Arc._make, self._solve(eps).tolist()))
+
+    def partial(self, strains: ArrayLike) -> tuple[list[Arc], tuple[int, ...]]:
+        """Configuration of every section whose wires are all measured.
+
+        A NaN strain is a wire that is not measured (no sensing current flows through it:
+        e-stop, a driver that is not active, a fault). Its section's configuration is unknown
+        and returned as ``Arc(nan, nan, nan)``; the other sections are solved as by
+        :meth:`__call__` (sections are independent of each other's wires).
+
+        Returns
+        -------
+        (list of Arc, tuple of int)
+            One arc per section, base to tip, and the indices of the unknown sections.
+
+        Raises
+        ------
+        ConfigurationError, InconsistentStrainsError
+            As :meth:`__call__`, for the measured sections (and for an infinite strain).
+        """
+        eps = np.array(strains, dtype=float).reshape(-1)
+        missing = np.isnan(eps)
+        if eps.shape != (self._n_wires,) or not missing.any():
+            return self(eps), ()
+        if self._straight is None:
+            self._straight = wire_strains(
+                self.description, [Arc(0.0, 0.0, s.length) for s in self.description.sections])
+        unknown = tuple(sorted(set(self._geometry.section_index[missing].tolist())))
+        arcs = self(np.where(missing, self._straight, eps))
+        for i in unknown:
+            arcs[i] = Arc(math.nan, math.nan, math.nan)
+        return arcs, unknown
 
     def solve(self, strains: ArrayLike) -> NDArray:
         """Configurations of a batch of strain vectors.

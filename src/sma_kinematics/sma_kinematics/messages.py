@@ -140,7 +140,7 @@ class WireStrainDecoder:
         self._cached_order: NDArray[np.intp] | None = None
 
     def decode(self, names: Sequence[str], positions: Sequence[float]) -> NDArray[np.float64]:
-        """Strains [1] of all wires, in description order.
+        """Strains [1] of all wires, in description order (NaN: a wire not measured).
 
         Raises
         ------
@@ -158,10 +158,9 @@ class WireStrainDecoder:
         else:
             order = self._order(list(names))
             strains = values[order]
-        if not np.all(np.isfinite(strains)):
-            bad = {self.wire_ids[i]: float(strains[i])
-                   for i in np.flatnonzero(~np.isfinite(strains))}
-            raise InputRejected('non_finite', f'non-finite strain {bad!r}')
+        if np.isinf(strains).any():
+            bad = {self.wire_ids[i]: float(strains[i]) for i in np.flatnonzero(np.isinf(strains))}
+            raise InputRejected('non_finite', f'infinite strain {bad!r}')
         return strains
 
     def _order(self, names: list[str]) -> NDArray[np.intp]:

@@ -200,7 +200,7 @@ def test_bad_messages_are_dropped_counted_and_node_keeps_answering(ros_graph) ->
     status_name = '/sma_kinematics: kinematics'
     bad = {
         'unknown_names': (['w1', 'w2', 'w9'], strains),
-        'non_finite': (names, [strains[0], math.nan, strains[2]]),
+        'non_finite': (names, [strains[0], math.inf, strains[2]]),
         'wrong_length': (names, strains[:2]),
         'missing_names': (names[:2], strains[:2]),
     }
@@ -228,6 +228,71 @@ def test_bad_messages_are_dropped_counted_and_node_keeps_answering(ros_graph) ->
     tip, sections, path = probe.answer(names, strains)
     _check_answer(description, arcs, tip, sections, path)
     assert 'dropped a wire_strain message' in proc.output()
+    assert proc.stop() == 0
+
+
+@pytest.mark.graph
+@pytest.mark.timeout(60)
+def test_unmeasured_wires_make_their_section_unknown_and_clear_the_display(ros_graph) -> None:
+    """NaN strains on s2's wires (no sensing current): sections carries NaN for s2 and the
+    solved arcs for s1 and s3, tip_pose is NaN, backbone comes once empty and markers once as
+    DELETEALL, the status says which sections are unknown; measured strains bring it all back."""
+    from visualization_msgs.msg import Marker
+
+    robot = 'fish_3segment'
+    description = load_robot(robot)
+    arcs = CONFIGS[robot]
+    strains = wire_strains(description, arcs)
+    names = list(description.wire_ids)
+    proc = ros_graph.start('sma_kinematics', 'kinematics',
+                           params={'robot': robot, 'diagnostics_period': 0.1})
+    probe = Probe(ros_graph)
+    probe.wait_connected()
+    probe.answer(names, strains)
+    ros_graph.spin_until(lambda: probe.markers, timeout=5.0, message='markers')
+
+    unmeasured = np.array(strains, dtype=float)
+    unmeasured[[names.index('s2_left'), names.index('s2_right')]] = math.nan
+    n_paths, n_markers = len(probe.paths), len(probe.markers)
+    msg = probe.message(names, unmeasured)
+    sec = msg.header.stamp.sec
+    for _ in range(10):               # a stream of the same unknown shape
+        probe.pub.publish(msg)
+        ros_graph.spin_for(0.05)
+    ros_graph.spin_until(lambda: any(m.header.stamp.sec == sec for m in probe.sections),
+                         timeout=5.0, message='sections of the unknown shape')
+    sections = [m for m in probe.sections if m.header.stamp.sec == sec][-1]
+    values = np.asarray(sections.position).reshape(-1, 3)
+    assert np.isnan(values[1]).all(), values
+    np.testing.assert_allclose(values[[0, 2]], np.asarray(arcs, dtype=float)[[0, 2]],
+                               rtol=0.0, atol=ARC_ATOL)
+    tip = [m for m in probe.tips if m.header.stamp.sec == sec][-1]
+    p, o = tip.pose.position, tip.pose.orientation
+    assert all(math.isnan(v) for v in (p.x, p.y, p.z, o.x, o.y, o.z, o.w)), tip.pose
+    ros_graph.spin_until(lambda: len(probe.markers) > n_markers, timeout=5.0,
+                         message='the markers clearing')
+    ros_graph.spin_for(0.3)                              # display timers ran several times
+    cleared = probe.markers[n_markers:]
+    assert len(cleared) == 1 and [m.action for m in cleared[0].markers] == [Marker.DELETEALL]
+    paths = probe.paths[n_paths:]
+    assert len(paths) == 1 and not paths[0].poses, [len(m.poses) for m in paths]
+
+    def shape_value():
+        status = probe.latest_status('/sma_kinematics: kinematics')
+        return None if status is None else _values(status)['shape']
+
+    ros_graph.spin_until(lambda: shape_value() == 'unknown', timeout=5.0,
+                         message='the status saying the shape is unknown')
+    status = probe.latest_status('/sma_kinematics: kinematics')
+    assert status.level == status.WARN and "['s2']" in status.message, status.message
+    assert _values(status)['unknown_sections'] == 's2'
+    assert int(_values(status)['dropped']) == 0
+
+    tip, sections, path = probe.answer(names, strains)
+    _check_answer(description, arcs, tip, sections, path)
+    ros_graph.spin_until(lambda: shape_value() == 'measured', timeout=5.0,
+                         message='the status saying the shape is measured again')
+    assert 'shape unknown' in proc.output() and 'shape measured again' in proc.output()
     assert proc.stop() == 0
 
 

@@ -93,14 +93,19 @@ def test_decoder_reorders_names_into_description_order() -> None:
     (['w1', 'w2', 'w2', 'w3'], [0.0] * 4, 'duplicate_names', "'w2'"),
     (['w1', 'w2', 'w3'], [0.0, 0.0], 'wrong_length', '2 positions'),
     ([], [], 'missing_names', "'w1'"),
-    (['w1', 'w2', 'w3'], [0.0, math.nan, 0.0], 'non_finite', "'w2'"),
+    (['w1', 'w2', 'w3'], [0.0, -math.inf, 0.0], 'non_finite', "'w2'"),
     (['w3', 'w1', 'w2'], [math.inf, 0.0, 0.0], 'non_finite', "'w3'"),
-], ids=['unknown', 'missing', 'duplicate', 'length', 'empty', 'nan', 'inf-reordered'])
+], ids=['unknown', 'missing', 'duplicate', 'length', 'empty', '-inf', 'inf-reordered'])
 def test_decoder_rejects_bad_input_with_reason(names, positions, reason, quoted) -> None:
     with pytest.raises(InputRejected, match=quoted) as info:
         WireStrainDecoder(IDS).decode(names, positions)
     assert info.value.reason == reason
     assert isinstance(info.value, ValueError)
+
+
+def test_decoder_passes_an_unmeasured_wire_through_as_nan() -> None:
+    strains = WireStrainDecoder(IDS).decode(['w3', 'w1', 'w2'], [0.3, math.nan, 0.2])
+    np.testing.assert_array_equal(strains, [math.nan, 0.2, 0.3])
 
 
 def test_sections_buffer_names_and_values() -> None:

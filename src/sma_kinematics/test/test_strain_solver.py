@@ -218,3 +218,26 @@ def test_undeterminable_section_fails_every_call_not_the_construction(tmp_path) 
     strains = wire_strains(desc, [Arc(4.0, 0.3, 0.1)])
     np.testing.assert_allclose(bending(StrainSolver(desc)(strains)),
                                bending([Arc(4.0, 0.3, 0.1)]), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize('robot', SHIPPED_ROBOTS)
+def test_partial_solves_the_measured_sections_and_marks_the_others_unknown(robot: str) -> None:
+    """Every section in turn without its wires' strains (NaN): that section comes back as a
+    NaN arc and the only unknown index, the others exactly as from the full strain vector."""
+    d = load_robot(robot)
+    solver = StrainSolver(d)
+    arcs = [Arc(0.3 / s.length, 0.0 if s.planar else 0.7, s.length) for s in d.sections]
+    strains = wire_strains(d, solver(wire_strains(d, arcs)))
+    full = solver(strains)
+    assert solver.partial(strains) == (full, ())
+    section_of = wire_geometry(d).section_index
+    for i in range(len(d.sections)):
+        eps = np.where(section_of == i, math.nan, strains)
+        got, unknown = solver.partial(eps)
+        assert unknown == (i,)
+        assert all(math.isnan(v) for v in got[i])
+        for k in range(len(d.sections)):
+            if k != i:
+                np.testing.assert_allclose(got[k], full[k], rtol=RTOL, atol=ATOL)
+    with pytest.raises(ConfigurationError):
+        solver.partial(np.where(section_of == 0, math.inf, strains))
