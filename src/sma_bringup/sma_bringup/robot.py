@@ -34,12 +34,9 @@ from typing import Any, Sequence
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from rclpy.signals import SignalHandlerOptions
 
 from sma_bringup.sim import params_file_for
-from sma_control.controller_main import serve_autotune
+from sma_control.controller_main import executor_failed, serve_autotune
 from sma_control.controller_node import ControllerNode
 from sma_control.errors import ControlError
 from sma_driver.driver_node import DriverNode, autostart
@@ -48,11 +45,11 @@ from sma_kinematics.errors import RobotDescriptionError
 from sma_kinematics.kinematics_node import KinematicsNode
 from sma_kinematics.robot_description import DEFAULT_ROBOT, SHIPPED_ROBOTS
 from sma_kinematics.runtime import (EXECUTORS, THREAD_PRIORITY_RANGE, StopSignals, freeze_heap,
-                                    make_executor, set_thread_priority)
+                                    init_ros, make_executor, set_thread_priority,
+                                    spin_until_stopped)
 
 PROG = 'robot'
 EXIT_BAD_CONFIG = 2
-SPIN_TIMEOUT = 0.1              # s, longest wait in spin_once: the reaction time to a signal
 #: what a node's constructor raises for a bad robot, parameter or calibration
 CONFIG_ERRORS = (RobotDescriptionError, DriverConfigError, ControlError, ParameterException,
                  KeyError, ValueError, TypeError)
@@ -104,11 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_CONFIG
     args = [PROG, *ros_arguments(opts.robot, params, argv[split:])]
     with StopSignals() as stop:
-        try:
-            # own signal handling: the context must outlive Ctrl-C for the final zero command
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        except _rclpy.RCLError as exc:                 # unparsable --ros-args
-            print(f'{PROG}: error: {exc}'.splitlines()[0], file=sys.stderr)
+        if not init_ros(PROG, args):
             return EXIT_BAD_CONFIG
         return _run(stop, opts)
 
@@ -141,15 +134,10 @@ def _run(stop: StopSignals, opts: argparse.Namespace) -> int:
         driver.get_logger().info(
             f'{PROG}: {", ".join(n.get_fully_qualified_name() for n in nodes)} in one process '
             f'({opts.executor} executor)')
-        while not stop.is_set() and rclpy.ok():
-            try:
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-            except ExternalShutdownException:
-                raise
-            except Exception as exc:     # noqa: BLE001 -- backstop: the callbacks guard
-                controller.errors.note('executor', exc)      # themselves; keep spinning
-    except ExternalShutdownException:
-        pass
+        # the callbacks guard themselves; what escapes is counted, and the controller commands
+        # zero until its next step, as in its own process
+        spin_until_stopped(executor, stop,
+                           on_error=lambda exc: executor_failed(controller, exc))
     finally:
         if helper is not None:
             helper[1].shutdown(timeout_sec=1.0)

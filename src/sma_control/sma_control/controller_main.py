@@ -13,12 +13,11 @@ import threading
 
 import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from sma_kinematics.errors import RobotDescriptionError
-from sma_kinematics.runtime import StopSignals, freeze_heap, make_executor, set_thread_priority
+from sma_kinematics.runtime import (StopSignals, freeze_heap, init_ros, make_executor,
+                                    set_thread_priority, spin_until_stopped)
 from std_srvs.srv import Trigger
 
 from .autotune import AUTOTUNE_THREADS
@@ -27,10 +26,9 @@ from .controller_node import ControllerNode
 from .controller_parameters import USAGE
 from .errors import ControlError
 
-__all__ = ['main', 'serve_autotune']
+__all__ = ['executor_failed', 'main', 'serve_autotune']
 
 EXIT_BAD_CONFIG = 2
-SPIN_TIMEOUT = 0.1              # s, longest wait in spin_once: the reaction time to a signal
 
 
 def serve_autotune(node: ControllerNode) -> tuple[Node, MultiThreadedExecutor]:
@@ -54,6 +52,13 @@ def serve_autotune(node: ControllerNode) -> tuple[Node, MultiThreadedExecutor]:
     return helper, executor
 
 
+def executor_failed(node: ControllerNode, exc: Exception) -> None:
+    """Backstop of the spin: an exception no callback guard caught is counted and logged,
+    and the node commands zero; the spin goes on."""
+    node.errors.note('executor', exc)
+    node._step_failed(None)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run sma_control controller``; returns the exit code."""
     argv = sys.argv[1:] if args is None else list(args)
@@ -62,11 +67,7 @@ def main(args: list[str] | None = None) -> int:
         print(USAGE, end='')
         return 0
     with StopSignals() as stop:
-        try:
-            # own signal handling: the context must outlive Ctrl-C for the final zero command
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        except _rclpy.RCLError as exc:                 # unparsable --ros-args
-            print(f'{NODE_NAME}: error: {exc}'.splitlines()[0], file=sys.stderr)
+        if not init_ros(NODE_NAME, args):
             return EXIT_BAD_CONFIG
         return _run(stop)
 
@@ -88,18 +89,7 @@ def _run(stop: StopSignals) -> int:
         helper = serve_autotune(node)
         set_thread_priority(node.thread_priority, node.get_logger())
         freeze_heap()
-        while not stop.is_set() and rclpy.ok():
-            try:
-                # bounded waits: a signal is acted on within SPIN_TIMEOUT even when no
-                # sample arrives (the events executor waits in C++)
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-            except ExternalShutdownException:
-                raise
-            except Exception as exc:     # noqa: BLE001 -- backstop: keep spinning, safe
-                node.errors.note('executor', exc)
-                node._step_failed(None)
-    except ExternalShutdownException:
-        pass
+        spin_until_stopped(executor, stop, on_error=lambda exc: executor_failed(node, exc))
     finally:
         if helper is not None:
             helper[1].shutdown(timeout_sec=1.0)

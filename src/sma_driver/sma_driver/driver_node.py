@@ -39,7 +39,6 @@ from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -48,8 +47,8 @@ from sma_kinematics.messages import quaternion_from_matrix, set_pose
 from sma_kinematics.parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles,
                                        robot_hardware_id)
 from sma_kinematics.robot_description import load_robot
-from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, make_executor,
-                                    set_thread_priority)
+from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, init_ros, make_executor,
+                                    set_thread_priority, spin_until_stopped)
 from sma_kinematics.transforms import tip_transform
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
@@ -72,7 +71,6 @@ OPEN_CIRCUIT_TIME = 0.1     # s a commanded current must be missing before it is
 REJECT_LOG_PERIOD = 1.0     # s between log lines about rejected commands
 DIAGNOSTICS_PERIOD = 1.0    # s
 EXIT_BAD_CONFIG = 2
-SPIN_TIMEOUT = 0.1          # s, longest wait in spin_once: the reaction time to a signal
 # A: a measured current within this of zero below it is ADC noise of a unipolar source and is
 # published as 0; a more negative one is published as measured (a wiring fault to see)
 NEGATIVE_NOISE = 0.005
@@ -800,10 +798,9 @@ def main(args: list[str] | None = None) -> int:
     0. With rclpy's handlers the context is shut down from the signal, asynchronously, and a
     tick or service callback that runs in that window raises on its publisher (exit 1).
     """
-    from rclpy.signals import SignalHandlerOptions
-
     with StopSignals() as stop:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        if not init_ros('sma_driver', args):
+            return EXIT_BAD_CONFIG
         node = None
         executor = None
         try:
@@ -820,10 +817,7 @@ def main(args: list[str] | None = None) -> int:
             executor = make_executor(node.config.executor)
             executor.add_node(node)
             set_thread_priority(node.config.thread_priority, node.get_logger())
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-        except ExternalShutdownException:
-            pass
+            spin_until_stopped(executor, stop)
         finally:
             if node is not None:
                 node.release_hardware()

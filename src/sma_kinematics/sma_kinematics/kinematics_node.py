@@ -48,13 +48,11 @@ import numpy as np
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from rclpy.serialization import serialize_message
-from rclpy.signals import SignalHandlerOptions
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
@@ -74,13 +72,13 @@ from .parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles, robot_h
                          status_name)
 from .parameters import descriptor as _descriptor
 from .robot_description import DEFAULT_ROBOT, RobotDescription, load_robot
-from .runtime import EXECUTORS, StopSignals, freeze_heap, make_executor
+from .runtime import (EXECUTORS, StopSignals, freeze_heap, init_ros, make_executor,
+                      spin_until_stopped)
 from .serialized import SerializedMessage
 from .transforms import robot_transforms, sample_backbone
 
 NODE_NAME = 'sma_kinematics'
 WARN_THROTTLE = 2.0        # s, at most one input warning per this period
-SPIN_TIMEOUT = 0.5         # s, longest wait in spin_once: the reaction time to a signal
 TIMING_WINDOW = 1000       # callbacks whose processing times the diagnostics summarise
 #: Counters of the diagnostics: every reason an input is dropped, plus unexpected errors.
 DROP_REASONS = REJECT_REASONS + ('internal_error',)
@@ -478,7 +476,8 @@ def main(args: list[str] | None = None) -> int:
     """Run the node; exit code 0 on Ctrl-C or SIGTERM, 2 on a bad robot description or
     parameter."""
     with StopSignals() as stop:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        if not init_ros(NODE_NAME, args):
+            return 2
         try:
             node = KinematicsNode()
         except (RobotDescriptionError, ValueError, TypeError, ParameterException) as exc:
@@ -491,10 +490,7 @@ def main(args: list[str] | None = None) -> int:
         # Everything alive now lives as long as the process: keep the collector off it.
         freeze_heap()
         try:
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-        except ExternalShutdownException:
-            pass
+            spin_until_stopped(executor, stop)
         finally:
             executor.shutdown()
             node.destroy_node()

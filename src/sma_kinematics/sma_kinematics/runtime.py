@@ -1,5 +1,5 @@
-"""Process-level settings shared by the nodes of every package: executor choice, heap freeze,
-real-time scheduling, stop on SIGINT/SIGTERM.
+"""Process-level settings shared by the nodes of every package: rclpy start, the spin loop,
+executor choice, heap freeze, real-time scheduling, stop on SIGINT/SIGTERM.
 
 rclpy is imported inside the functions only, so importing this module loads no ROS library
 (the core-module rule of ``test_no_rclpy_in_core``).
@@ -157,3 +157,50 @@ class StopSignals(threading.Event):
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.restore()
+
+
+#: s, longest wait of one ``spin_once`` in :func:`spin_until_stopped`: the reaction time to a
+#: stop signal when no callback is due
+SPIN_TIMEOUT = 0.1
+
+
+def init_ros(prog: str, args: list[str] | None) -> bool:
+    """``rclpy.init`` with the process's own signal handling (no rclpy handlers: the context
+    must outlive Ctrl-C for the nodes' last zero commands; see :class:`StopSignals`).
+
+    Returns False, after one line ``<prog>: error: ...`` on stderr, when rcl cannot parse
+    the ``--ros-args`` (an unknown flag, a malformed ``-p`` rule).
+    """
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except rclpy_implementation.RCLError as exc:
+        print(f'{prog}: error: {exc}'.splitlines()[0], file=sys.stderr)
+        return False
+    return True
+
+
+def spin_until_stopped(executor: Any, stop: threading.Event,
+                       on_error: Any = None) -> None:
+    """Spin ``executor`` until ``stop`` is set or the context shuts down.
+
+    Each wait is bounded by :data:`SPIN_TIMEOUT` (the events executor waits in C++, where a
+    signal is not seen). An external shutdown ends the spin quietly. Any other exception
+    escaping a callback is passed to ``on_error(exc)`` and the spin goes on, or, without
+    ``on_error``, raised.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    while not stop.is_set() and rclpy.ok(context=executor.context):
+        try:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        except ExternalShutdownException:
+            return
+        except Exception as exc:       # noqa: BLE001 -- the caller's backstop decides
+            if on_error is None:
+                raise
+            on_error(exc)

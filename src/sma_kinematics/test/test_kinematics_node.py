@@ -351,11 +351,13 @@ def test_namespace_remap_moves_every_topic(ros_graph) -> None:
     (['-p', 'robot:=no_such_robot'], 'no_such_robot'),
     (['-p', 'robot:=/nonexistent/robot.yaml'], '/nonexistent/robot.yaml'),
     (['-p', 'backbone_samples:=500'], 'backbone_samples'),
-], ids=['unknown-id', 'missing-file', 'out-of-range'])
+    (['-p', 'no rule'], "parameter override rule: '-p no rule'"),
+], ids=['unknown-id', 'missing-file', 'out-of-range', 'bad-ros-args'])
 def test_bad_robot_or_parameter_exits_2_with_one_line(ros_graph, args, quoted) -> None:
     result = ros_graph.run([str(_executable()), '--ros-args', *args], timeout=30.0)
     assert result.returncode == 2, result.stdout + result.stderr
-    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    # rcl logs its own '[rcl]: Failed to parse global arguments' before the node's line
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip() and '[rcl]' not in ln]
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith('sma_kinematics: error:')
     assert quoted in lines[0]

@@ -9,17 +9,14 @@ from __future__ import annotations
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.exceptions import ParameterException
-from rclpy.signals import SignalHandlerOptions
-from sma_kinematics.runtime import StopSignals
+from sma_kinematics.runtime import StopSignals, init_ros, spin_until_stopped
 
 from .bridge_node import NODE_NAME, FoxgloveBridge
 from .config import BridgeConfigError, usage
 
 EXIT_BAD_CONFIG = 2
-SPIN_TIMEOUT = 0.1              # s, longest wait in spin_once: the reaction time to a signal
 
 
 def main(args: list[str] | None = None) -> int:
@@ -34,10 +31,7 @@ def main(args: list[str] | None = None) -> int:
               f'--ros-args, e.g. --ros-args -p port:=8766)', file=sys.stderr)
         return EXIT_BAD_CONFIG
     with StopSignals() as stop:
-        try:
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        except _rclpy.RCLError as exc:
-            print(f'{NODE_NAME}: error: {exc}'.splitlines()[0], file=sys.stderr)
+        if not init_ros(NODE_NAME, args):
             return EXIT_BAD_CONFIG
         try:
             node = FoxgloveBridge()
@@ -49,10 +43,7 @@ def main(args: list[str] | None = None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
-            while not stop.is_set() and rclpy.ok():
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-        except ExternalShutdownException:
-            pass
+            spin_until_stopped(executor, stop)
         finally:
             executor.shutdown()
             node.destroy_node()
