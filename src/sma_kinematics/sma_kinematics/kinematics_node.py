@@ -46,7 +46,6 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -72,8 +71,7 @@ from .parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles, robot_h
                          status_name)
 from .parameters import descriptor as _descriptor
 from .robot_description import DEFAULT_ROBOT, RobotDescription, load_robot
-from .runtime import (EXECUTORS, StopSignals, freeze_heap, init_ros, make_executor,
-                      spin_until_stopped)
+from .runtime import EXECUTORS, run_node
 from .serialized import SerializedMessage
 from .transforms import robot_transforms, sample_backbone
 
@@ -475,27 +473,9 @@ class KinematicsNode(Node):
 def main(args: list[str] | None = None) -> int:
     """Run the node; exit code 0 on Ctrl-C or SIGTERM, 2 on a bad robot description or
     parameter."""
-    with StopSignals() as stop:
-        if not init_ros(NODE_NAME, args):
-            return 2
-        try:
-            node = KinematicsNode()
-        except (RobotDescriptionError, ValueError, TypeError, ParameterException) as exc:
-            text = ' '.join(str(exc).split())
-            print(f'{NODE_NAME}: error: {text}', file=sys.stderr, flush=True)
-            rclpy.try_shutdown()
-            return 2
-        executor = make_executor(node.config.executor)
-        executor.add_node(node)
-        # Everything alive now lives as long as the process: keep the collector off it.
-        freeze_heap()
-        try:
-            spin_until_stopped(executor, stop)
-        finally:
-            executor.shutdown()
-            node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    return run_node(NODE_NAME, args, KinematicsNode,
+                    (RobotDescriptionError, ValueError, TypeError, ParameterException),
+                    lambda node: node.config.executor)
 
 
 if __name__ == '__main__':

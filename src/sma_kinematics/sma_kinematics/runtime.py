@@ -204,3 +204,39 @@ def spin_until_stopped(executor: Any, stop: threading.Event,
             if on_error is None:
                 raise
             on_error(exc)
+
+
+def run_node(prog: str, args: list[str] | None, make_node: Any, errors: tuple,
+             executor_kind: Any = 'events') -> int:
+    """The whole process of a node without hardware: start rclpy, create the node, spin it
+    until SIGINT/SIGTERM, tear down in order (executor, node, context); the exit code.
+
+    ``make_node()`` builds the node; an exception of ``errors`` from it (a bad robot or
+    parameter) exits 2 with one line ``<prog>: error: ...`` on stderr, as does an unparsable
+    ``--ros-args``. ``executor_kind`` is one of :data:`EXECUTORS` or a function of the node
+    giving it (its ``executor`` parameter). The heap is frozen once the node is up.
+    """
+    import rclpy
+
+    with StopSignals() as stop:
+        if not init_ros(prog, args):
+            return 2
+        try:
+            node = make_node()
+        except errors as exc:
+            text = ' '.join(str(exc).split())
+            print(f'{prog}: error: {text}', file=sys.stderr, flush=True)
+            rclpy.try_shutdown()
+            return 2
+        executor = make_executor(executor_kind(node) if callable(executor_kind)
+                                 else executor_kind)
+        executor.add_node(node)
+        # everything alive now lives as long as the process: keep the collector off it
+        freeze_heap()
+        try:
+            spin_until_stopped(executor, stop)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
+    return 0

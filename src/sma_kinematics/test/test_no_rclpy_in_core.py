@@ -10,7 +10,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[2]
 # Process tools of sma_bringup start or talk to ROS processes by design (matched by exact
 # module name; ``ros`` is the rclpy adapter of the bag tools).
-BRINGUP_PROCESS_TOOLS = {'sim', 'record', 'play', 'recover', 'demo', 'graph', 'runner',
+BRINGUP_PROCESS_TOOLS = {'sim', 'robot', 'record', 'play', 'recover', 'demo', 'graph', 'runner',
                          'launch', 'ros'}
 
 

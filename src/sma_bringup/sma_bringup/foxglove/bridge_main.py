@@ -8,10 +8,8 @@ from __future__ import annotations
 
 import sys
 
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.exceptions import ParameterException
-from sma_kinematics.runtime import StopSignals, init_ros, spin_until_stopped
+from sma_kinematics.runtime import run_node
 
 from .bridge_node import NODE_NAME, FoxgloveBridge
 from .config import BridgeConfigError, usage
@@ -30,25 +28,8 @@ def main(args: list[str] | None = None) -> int:
         print(f'{NODE_NAME}: error: unexpected arguments {user!r} (parameters go after '
               f'--ros-args, e.g. --ros-args -p port:=8766)', file=sys.stderr)
         return EXIT_BAD_CONFIG
-    with StopSignals() as stop:
-        if not init_ros(NODE_NAME, args):
-            return EXIT_BAD_CONFIG
-        try:
-            node = FoxgloveBridge()
-        except (BridgeConfigError, ParameterException, TypeError, RuntimeError) as exc:
-            text = ' '.join(str(exc).split())
-            print(f'{NODE_NAME}: error: {text}', file=sys.stderr, flush=True)
-            rclpy.try_shutdown()
-            return EXIT_BAD_CONFIG
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            spin_until_stopped(executor, stop)
-        finally:
-            executor.shutdown()
-            node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    return run_node(NODE_NAME, args, FoxgloveBridge,
+                    (BridgeConfigError, ParameterException, TypeError, RuntimeError), 'single')
 
 
 if __name__ == '__main__':
