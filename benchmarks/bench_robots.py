@@ -12,7 +12,8 @@ angle α = 15° towards φ = 0.4 rad; ``--idle`` sends none (the idle cost). Aft
 seconds, over ``--duration`` seconds:
 
 * **CPU** of each robot: utime + stime of its processes (``/proc/<pid>/stat``), in % of one
-  core; ``obs`` is this observer's own.
+  core (in the three-process layout also per process: driver/controller/kinematics); ``obs``
+  is this observer's own.
 * **rate**: the controller's outputs per second (``wire_strain``, one per control step) and
   **missed**: driver samples without an output (matched by stamp).
 * **latency**: driver sample stamp -> the controller's output for it, as received here
@@ -154,13 +155,14 @@ def run_layout(layout: str, args: argparse.Namespace, env: dict) -> list[dict]:
             obs.outputs.clear()
             truth[ns].clear()
         pids = {ns: [p.pid for p in ps] for ns, ps in procs.items()}
-        cpu0 = {ns: sum(cpu_seconds(p) for p in ps) for ns, ps in pids.items()}
+        cpu0 = {ns: [cpu_seconds(p) for p in ps] for ns, ps in pids.items()}
         obs0 = cpu_seconds(os.getpid())
         t0 = time.monotonic()
         spin(args.duration)
         wall = time.monotonic() - t0
-        cpu = {ns: 100.0 * (sum(cpu_seconds(p) for p in ps) - cpu0[ns]) / wall
-               for ns, ps in pids.items()}
+        per_process = {ns: [100.0 * (cpu_seconds(p) - c0) / wall for p, c0 in zip(ps, cpu0[ns])]
+                       for ns, ps in pids.items()}
+        cpu = {ns: sum(v) for ns, v in per_process.items()}
         cpu_obs = 100.0 * (cpu_seconds(os.getpid()) - obs0) / wall
         for obs in observers.values():
             obs.sampling = False
@@ -181,6 +183,7 @@ def run_layout(layout: str, args: argparse.Namespace, env: dict) -> list[dict]:
         angle = np.array(truth[ns]) * factor
         rows.append({
             'layout': layout, 'ns': ns, 'robot': robot, 'cpu': cpu[ns], 'obs': cpu_obs,
+            'split': '/'.join(f'{v:.0f}' for v in per_process[ns]),
             'rate': len(obs.outputs) / wall, 'missed': len(stamps) - latency.size,
             'p50': float(np.percentile(latency, 50)) if latency.size else math.nan,
             'p99': float(np.percentile(latency, 99)) if latency.size else math.nan,
@@ -215,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
           f'{"idle" if args.idle else "setpoints held"}, load average '
           f'{" ".join(f"{x:.2f}" for x in os.getloadavg())}', flush=True)
     head = ('layout', 'ns', 'robot', 'cpu_%', 'rate_Hz', 'missed', 'p50_ms', 'p99_ms',
-            'err_deg', 'ptp_deg', 'obs_%')
+            'err_deg', 'ptp_deg', 'obs_%', 'drv/ctl/kin_%')
     print(' '.join(f'{h:>13}' for h in head), flush=True)
     for layout in args.layouts:
         rows = run_layout(layout, args, env)
@@ -223,7 +226,8 @@ def main(argv: list[str] | None = None) -> int:
             print(' '.join(f'{v:>13}' for v in (
                 r['layout'], r['ns'], r['robot'], f'{r["cpu"]:.0f}', f'{r["rate"]:.0f}',
                 r['missed'], f'{r["p50"]:.2f}', f'{r["p99"]:.1f}', f'{r["error"]:+.2f}',
-                f'{r["ptp"]:.2f}', f'{r["obs"]:.0f}')), flush=True)
+                f'{r["ptp"]:.2f}', f'{r["obs"]:.0f}',
+                r['split'] if r['layout'] == 'processes' else '-')), flush=True)
         print(f'{layout:>13} total CPU {sum(r["cpu"] for r in rows):.0f} % of one core',
               flush=True)
     return 0

@@ -29,14 +29,16 @@ measure.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import brentq
 
 from sma_kinematics.arc import Arc
-from sma_kinematics.mappings import wire_strains
+from sma_kinematics.mappings import wire_geometry, wire_path_length, wire_strains
 
 __all__ = ['PairAllocator', 'target_strains', 'pulling_wires', 'clamp_section',
            'passive_limit_factor', 'max_kappa']
@@ -85,35 +87,46 @@ def pulling_wires(description: Any, arcs: Sequence[Arc], tolerance: float = 1e-5
     return eps < pre - tolerance
 
 
-def _section_strains(description: Any, section_index: int, kappa: float, phi: float
-                     ) -> NDArray[np.float64]:
-    arcs = [Arc(0.0, 0.0, s.length) for s in description.sections]
-    s = description.sections[section_index]
-    arcs[section_index] = Arc(kappa, phi, s.length)
-    idx = [j for j, w in enumerate(description.wires) if w.section == s.id]
-    return target_strains(description, arcs)[idx]
-
-
 def max_kappa(description: Any, section_index: int, phi: float, strain_max: float,
               strain_min: float, sign: float = 1.0) -> float:
     """Largest |κ| [1/m] along direction φ (sign for planar) keeping every wire of the section
-    within [strain_min, strain_max]; bisection on the monotone wire strains."""
-    s = description.sections[section_index]
+    within [strain_min, strain_max], to 1e-12 of 180° of bending and on the inside of the
+    window. A wire's strain depends on its own section's arc only (:func:`wire_strains`), so
+    the answer is a function of the section's geometry, cached: a setpoint re-sent at 20 Hz
+    costs a lookup."""
+    g = wire_geometry(description)
+    idx = np.flatnonzero(g.section_index == section_index)
+    wires = tuple(zip(g.angle[idx].tolist(), g.offset[idx].tolist(),
+                      g.n_segments[idx].tolist(), g.prestrain[idx].tolist(),
+                      g.straight_length[idx].tolist()))
+    return _reach(float(description.sections[section_index].length), wires, float(phi),
+                  float(strain_max), float(strain_min), float(sign))
 
-    def ok(k: float) -> bool:
-        eps = _section_strains(description, section_index, sign * k, phi)
-        return bool(np.all(eps <= strain_max) and np.all(eps >= strain_min))
 
-    if not ok(0.0):
+@functools.lru_cache(maxsize=4096)
+def _reach(length: float, wires: tuple[tuple[float, float, float, float, float], ...],
+           phi: float, strain_max: float, strain_min: float, sign: float) -> float:
+    """:func:`max_kappa` of a section of ``length`` [m] with ``wires`` (angle [rad], offset
+    [m], guided segments, prestrain, straight path length [m]): the root of the wires' worst
+    excess over the window (monotone in |κ|) by Brent's method (``scipy.optimize.brentq``,
+    about ten strain evaluations where a bisection takes fifty)."""
+    angle, offset, n_segments, prestrain, straight = (np.array(c) for c in zip(*wires))
+
+    def excess(k: float) -> float:
+        path = wire_path_length(sign * k, phi, length, angle, offset, n_segments)
+        eps = (1.0 + prestrain) * path / straight - 1.0
+        return float(max(np.max(eps) - strain_max, strain_min - np.min(eps)))
+
+    if excess(0.0) > 0.0:
         return 0.0
-    hi = math.pi / s.length           # 180° of bending: beyond any SMA robot here
-    if ok(hi):
+    hi = math.pi / length             # 180° of bending: beyond any SMA robot here
+    if excess(hi) <= 0.0:
         return hi
-    lo = 0.0
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo
+    xtol = 1e-12 * hi
+    k = brentq(excess, 0.0, hi, xtol=xtol)
+    while k > 0.0 and excess(k) > 0.0:   # brentq's root may lie up to xtol outside
+        k = max(k - xtol, 0.0)
+    return k
 
 
 def clamp_section(description: Any, section_index: int, kappa: float, phi: float,

@@ -58,6 +58,45 @@ def test_max_kappa_is_the_boundary_of_the_strain_window():
     assert outside.min() < 0.0025 or outside.max() > 0.037
 
 
+@pytest.mark.parametrize('robot', ['goergen_3wire', 'atbr_tendril'])
+def test_max_kappa_is_the_window_edge_to_1e12_inside_it_in_every_direction(robot):
+    """Against an independent derivation: the strains of all wires on a dense κ grid (one
+    vectorised ``wire_strains`` call), the edge located between the last grid point inside
+    and the first outside, then checked at ±2e-12 of 180°; the answer is always inside."""
+    d = load_robot(robot)
+    hi_strain, lo_strain = 0.037, 0.0025
+    for i, sec in enumerate(d.sections):
+        full = math.pi / sec.length
+        grid = np.linspace(0.0, full, 4001)
+        for phi in np.radians([0.0, 37.0, 90.0, 155.0, 210.0, 300.0]):
+            if sec.planar and phi != 0.0:
+                continue
+            k = max_kappa(d, i, float(phi), hi_strain, lo_strain)
+            arcs = np.zeros((grid.size, len(d.sections), 3))
+            arcs[:, :, 2] = [s.length for s in d.sections]
+            arcs[:, i, 0], arcs[:, i, 1] = grid, phi
+            eps = target_strains(d, arcs)[:, [j for j, w in enumerate(d.wires)
+                                              if w.section == sec.id]]
+            ok = np.all((eps <= hi_strain) & (eps >= lo_strain), axis=1)
+            if not ok[0]:
+                assert k == 0.0
+                continue
+            last = int(np.argmin(ok)) - 1 if not ok.all() else grid.size - 1
+            assert grid[last] <= k <= (grid[last + 1] if last + 1 < grid.size else full)
+
+            def inside(kappa):
+                arc = [Arc(0.0, 0.0, s.length) for s in d.sections]
+                arc[i] = Arc(kappa, float(phi), sec.length)
+                e = target_strains(d, arc)[[j for j, w in enumerate(d.wires)
+                                            if w.section == sec.id]]
+                return bool(np.all(e <= hi_strain) and np.all(e >= lo_strain))
+
+            assert inside(k)
+            assert k == full or not inside(k + 2e-12 * full)
+            # the same question again is answered alike (the cached path)
+            assert max_kappa(d, i, float(phi), hi_strain, lo_strain) == k
+
+
 def test_negative_kappa_of_a_spatial_section_is_a_half_turn_of_phi():
     k, phi, _ = clamp_section(GOERGEN, 0, -1.0, 0.0, 0.037, 0.0025)
     assert k == pytest.approx(1.0) and math.cos(phi) == pytest.approx(-1.0)
