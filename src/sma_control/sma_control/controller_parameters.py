@@ -96,6 +96,11 @@ SETTING_PARAMETERS = (
                   'sample is a step, decimated to this rate',
                   lambda d, b: float(d.block('control').get('rate', 200.0)),
                   *CONTROL_RATE_RANGE),
+    ParameterSpec('idle_rate', _D, 'control steps per second [Hz] while no setpoint is held '
+                  '(every section idle, no ~/autotune run): the idle currents and the sensed '
+                  'shape need no more, and an idle robot costs a tenth; the first setpoint is '
+                  'acted on at the next sample; 0 = control_rate always', 20.0,
+                  0.0, CONTROL_RATE_RANGE[1]),
     ParameterSpec('kp', _D, 'proportional gain [A per unit strain]; live-tunable',
                   lambda d, b: float(b.pid.kp), 0.0, 1.0e6),
     ParameterSpec('ti', _D, 'integral time [s]; 0 = no integral action', _pid_ti, 0.0, 1.0e4),
@@ -178,6 +183,7 @@ class ControllerSettings:
     """
 
     control_rate: float
+    idle_rate: float
     kp: float
     ti: float
     td: float
@@ -224,6 +230,10 @@ def build_settings(values: Mapping[str, Any], description: Any) -> ControllerSet
     if stale * rate < 2.0:
         raise ControlConfigError(f'parameter stale_timeout {stale!r} s must span at least two '
                                  f'control periods at control_rate {rate!r} Hz')
+    idle = v['idle_rate']
+    if idle != 0.0 and stale * min(idle, rate) < 2.0:
+        raise ControlConfigError(f'parameter idle_rate {idle!r} Hz must give at least two '
+                                 f'control periods in stale_timeout {stale!r} s (or be 0)')
     ti = math.inf if v['ti'] == 0.0 else v['ti']
     try:
         preheat = PreheatConfig(
@@ -253,7 +263,7 @@ def build_settings(values: Mapping[str, Any], description: Any) -> ControllerSet
         raise ControlConfigError(f'parameter autotune_rule must be one of {sorted(RULES)!r}, '
                                  f'got {rule!r}')
     return ControllerSettings(
-        control_rate=rate, kp=v['kp'], ti=ti, td=v['td'], max_current=max_current,
+        control_rate=rate, idle_rate=idle, kp=v['kp'], ti=ti, td=v['td'], max_current=max_current,
         preheat=preheat, calibration=str(v['calibration']), stale_timeout=stale,
         state_rate=v['state_rate'], autotune_wire=wire, autotune_base=base, autotune_step=step,
         autotune_settle=v['autotune_settle'], autotune_duration=v['autotune_duration'],
@@ -389,6 +399,8 @@ parameters (-p NAME:=VALUE):
   driver_node      the driver whose /diagnostics status says when it drives no current
                    (default sma_driver, in this node's namespace)
   control_rate     control steps per second [Hz] (wire_states decimated to it)
+  idle_rate        control steps per second [Hz] while no setpoint is held (default 20;
+                   0 = control_rate always)
   kp, ti, td       PID gains [A per unit strain], [s] (ti 0 = no integral), [s]
   max_current      output limit of every wire [A] (never above the description limit)
   preheat, preheat_reference_current, preheat_floor_fraction, preheat_pulse_current,

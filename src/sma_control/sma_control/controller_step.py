@@ -1,7 +1,8 @@
 """The control step of the controller node, one per decimated ``wire_states`` sample (no ROS).
 
-In order: decimation to ``control_rate`` (:class:`~sma_control.supervision.Decimator`), the
-stored setpoints handed to the loop, the failed-wire check, the control law
+In order: decimation to ``control_rate``, or to ``idle_rate`` while no setpoint is held
+(:class:`~sma_control.supervision.Decimator`), the stored setpoints handed to the loop, the
+failed-wire check, the control law
 (:meth:`sma_control.loop.ControlLoop.update`, or for a feed-forward robot the catch-up over
 an input gap with the relay held), the ``~/autotune`` step in place of the loop's currents
 while a run is in progress, 0 A on failed wires. Publishing is the node's.
@@ -43,6 +44,19 @@ class ControlStep:
         self._log = log
         self._decimator = Decimator()
         self.last_stamp: float | None = None        # s, stamp of the last control step
+        self.idling = False                         # stepping at the idle rate
+
+    def _period(self, settings: ControllerSettings) -> float:
+        """The control period [s]: at ``idle_rate`` while the loop has no setpoint, none is
+        pending and no ``~/autotune`` run is in progress, else at ``control_rate``."""
+        idling = (settings.idle_rate > 0.0 and not self._setpoints.pending
+                  and self._autotuner.run is None and self._loop.idle)
+        if self.idling and not idling:
+            self._decimator.restart()              # a setpoint is acted on at this sample
+        self.idling = idling
+        rate = min(settings.idle_rate, settings.control_rate) if idling \
+            else settings.control_rate
+        return 1.0 / rate
 
     def run(self, stamp: float, r: np.ndarray, i: np.ndarray, settings: ControllerSettings,
             commanded: np.ndarray, driving: bool = True
@@ -53,7 +67,7 @@ class ControlStep:
         or None when the sample is decimated away. While the driver is not ``driving`` (it
         says so: e-stop, disabled, not active) a wire without a reading is not failed."""
         last = self.last_stamp
-        if not self._decimator.due(stamp, 1.0 / settings.control_rate, last):
+        if not self._decimator.due(stamp, self._period(settings), last):
             return None
         dt = 0.0 if last is None else stamp - last      # negative on a clock reset
         self.last_stamp = stamp

@@ -162,6 +162,12 @@ class ControlLoop:
         if self._queue is not None:
             self._queue.clear()
 
+    @property
+    def idle(self) -> bool:
+        """Whether no section has a setpoint (a closed-loop robot; a feed-forward one runs its
+        schedule and is never idle here)."""
+        return not self.feed_forward and all(plan is None for plan in self._plans)
+
     def _section(self, section_id: str) -> int:
         try:
             return self._section_index[section_id]

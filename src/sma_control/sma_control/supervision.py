@@ -148,6 +148,11 @@ class Decimator:
         self._input_period = math.nan           # s, mean spacing of incoming samples
         self._last_input_stamp: float | None = None
 
+    def restart(self) -> None:
+        """Make the next sample a step (a shorter period starts, as when a setpoint ends
+        the idle rate)."""
+        self._next_due = -math.inf
+
     def due(self, stamp: float, period: float, last_step: float | None) -> bool:
         """Whether the sample stamped ``stamp`` [s] is a step at ``period`` [s];
         ``last_step`` is the stamp of the last step (None before the first)."""

@@ -46,9 +46,9 @@ def _defaults(robot: str) -> dict[str, Any]:
             'preheat_pulse_current': pre.pulse_current, 'preheat_pulse_time': pre.pulse_time,
             'preheat_ramp_start_fraction': pre.ramp_start_fraction,
             'preheat_ramp_time': pre.ramp_time, 'calibration': '', 'stale_timeout': 0.25,
-            'state_rate': 50.0, 'autotune_wire': d.wire_ids[0], 'autotune_base': 0.05,
-            'autotune_step': 0.3, 'autotune_settle': 1.0, 'autotune_duration': 4.0,
-            'autotune_rule': 'zn'}
+            'state_rate': 50.0, 'idle_rate': 20.0, 'autotune_wire': d.wire_ids[0],
+            'autotune_base': 0.05, 'autotune_step': 0.3, 'autotune_settle': 1.0,
+            'autotune_duration': 4.0, 'autotune_rule': 'zn'}
 
 
 def test_settings_ti_zero_means_no_integral():
@@ -64,12 +64,15 @@ def test_settings_ti_zero_means_no_integral():
     ({'stale_timeout': 0.005}, r'stale_timeout 0.005 s must span at least two control '
                                r'periods at control_rate 200.0 Hz'),
     ({'stale_timeout': 2.5}, r'stale_timeout must be a number in \(0.0, 2.0\], got 2.5'),
+    ({'idle_rate': 5.0}, r'idle_rate 5.0 Hz must give at least two control periods in '
+                         r'stale_timeout 0.25 s \(or be 0\)'),
+    ({'idle_rate': -1.0}, r'idle_rate must be a number in \[0.0, '),
     ({'autotune_wire': 'w9'}, r"autotune_wire must be one of \['w1', 'w2', 'w3'\].*'w9'"),
     ({'autotune_step': 0.04}, r'autotune_step 0.04 A must exceed autotune_base 0.05 A'),
     ({'autotune_rule': 'magic'}, r"autotune_rule must be one of .*'magic'"),
     ({'kp': float('nan')}, r'kp must be a number in \[0.0, 1000000.0\], got nan'),
 ], ids=['above-description-limit', 'floor-above-limit', 'stale-too-short', 'stale-above-ceiling',
-        'unknown-wire',
+        'idle-rate-too-low', 'idle-rate-negative', 'unknown-wire',
         'step-below-base', 'unknown-rule', 'nan-gain'])
 def test_settings_reject_bad_values_with_the_value(change, match):
     with pytest.raises(ControlConfigError, match=match):
@@ -846,7 +849,7 @@ def test_decimation_by_sample_period_tolerates_jitter(node_factory, driver_rate,
     period before it is due) dropped samples that timer jitter brought early. Steps are now
     due on a grid of the control period and a sample counts when it comes no earlier than
     half an input period before its step."""
-    node = node_factory(calibration='none', control_rate=200.0)
+    node = node_factory(calibration='none', control_rate=200.0, idle_rate=0.0)
     rng = np.random.default_rng(3)
     n = 1000
     stamps = 30.0 + np.arange(n) / driver_rate + rng.uniform(-jitter, jitter, n)
@@ -854,6 +857,41 @@ def test_decimation_by_sample_period_tolerates_jitter(node_factory, driver_rate,
         node._on_wire_states(_sample(float(s), [7.0, 7.0, 7.0], [0.02] * 3))
     assert node.inputs.samples == n
     assert node._steps == pytest.approx(expected * n, abs=2)
+
+
+def test_idle_rate_while_no_setpoint_and_the_first_setpoint_acted_on_at_once(node_factory):
+    """No setpoint: steps at idle_rate (20 Hz of 200 Hz samples); a setpoint is a step at the
+    very next sample and then every sample is one; after ~/clear the idle rate again."""
+    from std_srvs.srv import Trigger
+    node = node_factory(calibration='none', control_rate=200.0, idle_rate=20.0)
+    t = 30.0
+
+    def feed(seconds: float) -> list[int]:
+        nonlocal t
+        counts = []
+        for _ in range(int(round(seconds * 200.0))):
+            t += 0.005
+            node._on_wire_states(_sample(t, [7.0, 7.0, 7.0], [0.02] * 3))
+            counts.append(node._steps)
+        return counts
+
+    idle = feed(2.0)
+    assert idle[-1] - idle[0] == pytest.approx(2.0 * 20.0, abs=1)
+    assert node._step.idling
+    node._on_wire_setpoint(_js(['w1'], [6.9]))
+    before = node._steps
+    active = feed(1.0)
+    assert active[0] == before + 1                       # the next sample is a step
+    assert active[-1] - before == pytest.approx(200, abs=2)
+    assert not node._step.idling
+    node._on_clear(Trigger.Request(), Trigger.Response())
+    again = feed(2.0)
+    assert again[-1] - again[0] == pytest.approx(2.0 * 20.0, abs=1)
+    # 0 = control_rate always
+    node_full = node_factory(calibration='none', control_rate=200.0, idle_rate=0.0)
+    for k in range(200):
+        node_full._on_wire_states(_sample(40.0 + 0.005 * k, [7.0, 7.0, 7.0], [0.02] * 3))
+    assert node_full._steps == pytest.approx(200, abs=2)
 
 
 @pytest.mark.graph
