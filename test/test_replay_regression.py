@@ -17,13 +17,17 @@ compared with what the bag recorded:
 - ``current_command`` depends on PID integrator state and carries no stamp, and in a replay the
   commands act on no plant (the loop is open), so integrators drift apart once a setpoint change
   lands one sample earlier or later: it is compared as a distribution, the mean current per wire
-  within ``CURRENT_ATOL`` plus ``CURRENT_RTOL`` of the recorded mean, not sample by sample.
+  within ``CURRENT_ATOL`` plus ``CURRENT_RTOL`` of the recorded mean, not sample by sample. The
+  mean is over time, each command held until the next as the driver holds it (the bag's
+  receive times, the probe's arrival times): the controller commands at ``idle_rate`` while no
+  setpoint is held, so a mean over messages would weigh the idle spans by the rate then.
 
 A failure names the topic, the field, the time and the expected and received values.
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +45,14 @@ CURRENT_RTOL = 0.25     # of the recorded mean per wire
 MAX_OUTLIERS = 0.2      # fraction of matched samples
 
 
+def _held_mean(times: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Mean over time of ``values`` (one row per command), each held from its time [s] to
+    the next one's (the last row ends the span)."""
+    hold = np.diff(np.asarray(times, float))
+    assert hold.size and hold.sum() > 0.0, 'current_command: fewer than two commands'
+    return (values[:-1] * hold[:, None]).sum(axis=0) / hold.sum()
+
+
 def _recorded(bag: Path) -> tuple[str, dict[str, dict[int, np.ndarray]], dict[str, np.ndarray]]:
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -49,17 +61,20 @@ def _recorded(bag: Path) -> tuple[str, dict[str, dict[int, np.ndarray]], dict[st
     robot = meta['custom_data']['robot']
     stamped: dict[str, dict[int, np.ndarray]] = {'/wire_strain': {}, '/sections': {}}
     commands: list[np.ndarray] = []
+    command_times: list[float] = []
     with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         conns = [c for c in reader.connections
                  if c.topic in ('/wire_strain', '/sections', '/current_command')]
-        for conn, _, data in reader.messages(connections=conns):
+        for conn, received, data in reader.messages(connections=conns):
             msg = reader.deserialize(data, conn.msgtype)
             if conn.topic == '/current_command':
                 commands.append(np.asarray(msg.data, float))
+                command_times.append(received * 1e-9)
             else:
                 ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
                 stamped[conn.topic][ns] = np.asarray(msg.position, float)
-    return robot, stamped, {'/current_command': np.array(commands)}
+    return robot, stamped, {'/current_command': np.array(commands),
+                            'times': np.array(command_times)}
 
 
 def _kappa_tolerance(description, sections: np.ndarray) -> np.ndarray:
@@ -123,6 +138,7 @@ def test_replay_reproduces_strains_sections_and_commands(ros_graph, bag):
     node = ros_graph.node('replay_probe')
     got: dict[str, dict[int, np.ndarray]] = {'/wire_strain': {}, '/sections': {}}
     got_cmd: list[np.ndarray] = []
+    got_times: list[float] = []
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
     def keep(topic):
@@ -133,8 +149,12 @@ def test_replay_reproduces_strains_sections_and_commands(ros_graph, bag):
 
     for topic in got:
         node.create_subscription(JointState, topic, keep(topic), qos)
-    node.create_subscription(Float64MultiArray, 'current_command',
-                             lambda m: got_cmd.append(np.asarray(m.data, float)), qos)
+
+    def keep_command(msg):
+        got_cmd.append(np.asarray(msg.data, float))
+        got_times.append(time.monotonic())
+
+    node.create_subscription(Float64MultiArray, 'current_command', keep_command, qos)
     ros_graph.spin_until(lambda: node.count_publishers('sections') > 0
                          and node.count_publishers('wire_strain') > 0, timeout=60,
                          message='controller and kinematics up')
@@ -155,8 +175,8 @@ def test_replay_reproduces_strains_sections_and_commands(ros_graph, bag):
                  lambda k: _kappa_tolerance(description, sections[k]), kappa_cols)
     expected_cmd = commands['/current_command']
     assert got_cmd, 'current_command: nothing received from the replayed controller'
-    mean_e = np.mean(expected_cmd, axis=0)
-    mean_g = np.mean(np.array(got_cmd), axis=0)
+    mean_e = _held_mean(commands['times'], expected_cmd)
+    mean_g = _held_mean(np.array(got_times), np.array(got_cmd))
     for j, w in enumerate(description.wire_ids):
         assert abs(mean_e[j] - mean_g[j]) <= CURRENT_ATOL + CURRENT_RTOL * abs(mean_e[j]), (
             f'current_command field {w}: mean over the run expected {mean_e[j]:.4f} A, got '

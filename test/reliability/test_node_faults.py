@@ -91,7 +91,8 @@ def test_kinematics_killed_others_keep_running_loss_reported_recovers(ros_graph,
     assert drv.alive() and ctl.alive()
     assert len(probe.since(t_kill + 0.5)) > 100, 'driver stopped publishing'
     n_cmd = len([t for t, _ in probe.commands if t > t_kill + 0.5])
-    assert n_cmd > 100, f'controller stopped commanding ({n_cmd} commands in 2 s)'
+    # no setpoint is held: the controller commands at its idle_rate, 20 Hz (40 in 2 s)
+    assert n_cmd >= 30, f'controller stopped commanding ({n_cmd} commands in 2 s)'
     n_tips = len(probe.tips)
     ros_graph.start('sma_kinematics', 'kinematics')
     probe.wait_for(lambda: len(probe.tips) > n_tips + 10, timeout=30.0,
