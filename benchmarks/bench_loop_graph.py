@@ -15,7 +15,8 @@ two cores, and judges the loop on the simulator's truth (``sim/sections``):
   on one section (re-sent at 20 Hz, the others held straight). Reported: *settle*, the time
   after which beta stays within +-0.5 deg of the target for the following 3 s (or the rest of
   the run); over those 3 s the *mean error* and the *peak-to-peak*; the largest beta of the
-  sections held straight.
+  sections held straight; and over the 3 s from the goal's settling time (1.5 s after the
+  step, 2.5 s at 50 ms of added delay) the largest |error|, the mean error and the p-p.
 * fish swim (``--swim``): the fish paper's swim pattern beta_j = a_j sin(w t + phi_j) with
   a_tail = 0.49 rad, a_body = a_tail / 2, phi_tail = -pi/4 on the tail (s3), 0.5 Hz, the body
   (s2) and the tail setpoints re-sent at 50 Hz, the head held straight; from 4 s to 12 s per
@@ -48,6 +49,7 @@ DEFAULT_DOMAIN = 107
 SETPOINT_RATE = 20.0        # Hz
 BAND = math.radians(0.5)    # rad, settling band of beta
 HOLD = 3.0                  # s judged after settling
+GOAL_SETTLE = (1.5, 2.5)     # s, the settling goal: within 1.5 s, 2.5 s at 50 ms of added delay
 CIRCLE_ALPHA = math.radians(15.0)
 CIRCLE_FREQUENCY = 0.05     # Hz
 RUN_IN = 5.0                # s before the circle is judged
@@ -272,12 +274,17 @@ def run_case(args: argparse.Namespace, delay: float, section: str | None,
         return swim_figures(t, beta, list(d.section_ids), delay, args)
     k = list(d.section_ids).index(section)
     settle, mean_err, ptp = step_figures(t, beta[:, k], math.radians(angle_deg), 0.0)
+    goal = GOAL_SETTLE[1] if delay >= 0.05 else GOAL_SETTLE[0]
+    window = (t >= goal) & (t <= goal + HOLD)
+    err_goal = beta[window, k] - math.radians(angle_deg)
     others = [j for j in range(beta.shape[1]) if j != k]
     straight = math.degrees(float(np.abs(beta[t >= 1.0][:, others]).max())) if others else 0.0
     return (f'{section} beta {angle_deg:4.1f} deg, delay {delay * 1e3:4.0f} ms, jitter '
             f'{args.jitter * 1e3:3.0f} ms, load {args.load}: settle {settle:5.2f} s, mean error '
-            f'{math.degrees(mean_err):.2f} deg, peak-to-peak {math.degrees(ptp):.2f} deg, others '
-            f'<= {straight:.2f} deg')
+            f'{math.degrees(mean_err):.2f} deg, peak-to-peak {math.degrees(ptp):.2f} deg; from '
+            f'{goal:.1f} s: |error| <= {math.degrees(float(np.abs(err_goal).max())):.2f} deg, '
+            f'mean {math.degrees(float(err_goal.mean())):+.2f} deg, peak-to-peak '
+            f'{math.degrees(float(np.ptp(err_goal))):.2f} deg; others <= {straight:.2f} deg')
 
 
 def main(argv: list[str] | None = None) -> int:

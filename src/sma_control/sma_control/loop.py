@@ -396,7 +396,7 @@ class ControlLoop:
         rec = Record.empty(self._n)
         arcs = self._sensed_arcs(sig.filtered)
         for pair in self._pairs:
-            pair.start(i_meas, r)
+            pair.start(i_meas, r, dt)
         for i, (plan, section) in enumerate(zip(self._plans, self._sections)):
             if plan is None:
                 section.idle()

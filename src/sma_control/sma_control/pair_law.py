@@ -49,6 +49,9 @@ CATCH_HOLD = 0.1      # s a target must have been held for a catch (not a moving
 NEAR = 0.1            # the model state within this fraction of its target: feedback on
 SETTLED = 0.02        # the model state within this fraction of its target: settled
 GAIN_STEP = 0.1       # largest relative change of a model gain learned from one settled state
+LAG_SAMPLES = 40      # longest link delay the observer recognises [samples] (0.2 s at 200 Hz)
+LAG_FILTER = 0.5      # s, mean of the command/measurement mismatch that picks the lag
+LAG_SWITCH = 0.8      # another lag is taken once its mismatch is below this share of the present's
 
 __all__ = ['ThermalPairConfig', 'SteadyTable', 'ThermalPairLaw', 'trim_margins',
            'wire_time_constant']
@@ -296,6 +299,15 @@ class ThermalPairLaw:
         self._moving = False       # the target changed again within CATCH_HOLD
         self._theta_f = math.nan   # low-passed sensed bending [rad]
         self._rate = 0.0           # its low-passed rate [rad/s]
+        # the delay-compensated observer (:meth:`measure`)
+        self._pred = [math.nan, math.nan]       # P̂ of the commanded currents [W]
+        self._meas = [math.nan, math.nan]       # P̂ of the measured currents [W]
+        self._pred_hist = np.zeros((LAG_SAMPLES, 2))   # ring: _pred after each command
+        self._cmd_hist = np.zeros((LAG_SAMPLES, 2))    # ring: the commands [A]
+        self._cost = np.zeros(LAG_SAMPLES)      # mean squared current mismatch per lag [A²]
+        self._head = -1                         # ring index of the newest command
+        self._count = 0                         # commands in the ring
+        self.lag = 0                            # samples: the link delay recognised
 
     def start(self, currents: tuple[float, float], resistances: tuple[float, float]) -> None:
         """Start the observer of a wire not yet observed at the measured I² R [W] (a wire found
@@ -306,17 +318,64 @@ class ThermalPairLaw:
             if math.isnan(self.state[k]):
                 c, r = currents[k], self._r[k]
                 self.state[k] = c * c * r if math.isfinite(c * c * r) else 0.0
+                self._pred[k] = self._meas[k] = self.state[k]
 
     def observe(self, currents: tuple[float, float], dt: float) -> None:
-        """Advance the observer by the currents [A] the wires were given over the last dt [s]
-        (heating power from the last measured resistance)."""
+        """Advance the observer by the currents [A] commanded for the next dt [s] (heating
+        power from the last measured resistance): the prediction, ahead of the link delay."""
         if not dt > 0.0 or math.isnan(self.state[0]) or math.isnan(self.state[1]):
             return
         a = -math.expm1(-dt / self.config.time_constant)
         for k in (0, 1):
             r = self._r[k]
             if math.isfinite(r):
-                self.state[k] += a * (currents[k] * currents[k] * r - self.state[k])
+                step = a * (currents[k] * currents[k] * r - self._pred[k])
+                self._pred[k] += step
+                self.state[k] += step
+        self._head = (self._head + 1) % LAG_SAMPLES
+        self._pred_hist[self._head] = self._pred
+        self._cmd_hist[self._head] = currents
+        if self._count < LAG_SAMPLES:
+            # a lag just within the history has no mismatch of its own yet: it starts at the
+            # worst one, so that it is chosen only once its commands match better
+            self._cost[self._count] = self._cost[:self._count].max(initial=0.0)
+            self._count += 1
+
+    def measure(self, currents: tuple[float, float], dt: float) -> None:
+        """The currents [A] measured at this sample (they flowed over the last dt [s]).
+
+        The measured currents are what reached the wires -- late by the link's delay, with
+        commands lost or merged by a bursty link. A second observer integrates them, and the
+        state the law uses is that one advanced by what was commanded since (a Smith
+        predictor): P̂ = P̂_meas + P̂_pred(now) − P̂_pred(now − lag). The lag [samples] is the
+        one whose commands best match the measured currents (least mean square over
+        ``LAG_FILTER``). On an ideal link P̂ is the commanded prediction; when the currents
+        that flow differ from the commands, the difference enters the state one lag late,
+        with no command inside that loop."""
+        if not dt > 0.0 or self._count == 0 or math.isnan(self._meas[0]) \
+                or math.isnan(self._meas[1]):
+            return
+        n = self._count
+        back = (self._head - np.arange(n)) % LAG_SAMPLES          # newest first
+        cmd = self._cmd_hist[back]
+        ok = [math.isfinite(c) for c in currents]
+        if ok[0] or ok[1]:
+            meas = np.array([c if f else 0.0 for c, f in zip(currents, ok)])
+            miss = ((cmd - meas) ** 2 * np.array(ok, dtype=float)).sum(axis=1)
+            b = -math.expm1(-dt / LAG_FILTER)
+            self._cost[:n] += b * (miss - self._cost[:n])
+            best = int(np.argmin(self._cost[:n]))
+            if self._cost[best] < LAG_SWITCH * self._cost[min(self.lag, n - 1)]:
+                self.lag = best          # clearly better: equal costs (steady commands) keep it
+        a = -math.expm1(-dt / self.config.time_constant)
+        newest = self._pred_hist[back[0]]
+        then = self._pred_hist[back[self.lag]]
+        for k in (0, 1):
+            r = self._r[k]
+            c = currents[k] if ok[k] else float(cmd[self.lag, k])
+            if math.isfinite(r):
+                self._meas[k] += a * (c * c * r - self._meas[k])
+            self.state[k] = self._meas[k] + float(newest[k] - then[k])
 
     def _track(self, theta: float, dt: float) -> float:
         """Low-passed rate [rad/s] of the sensed bending (0 until known)."""

@@ -511,19 +511,18 @@ def test_fish_pair_step_holds_without_limit_cycle(ros_graph, section, beta_deg, 
     """fish_3segment, the shipped thermal pair law and calibration: a held step of the fish
     paper's β on one section (re-sent at 20 Hz as a user's node would, the others straight),
     the driver's command arriving ``latency`` late, ``load`` busy processes on the cores.
-    Judged on the simulator's truth: β within
-    ±0.5° of the target from 3.5 s after the step on, over the last 2 s of 8 s its mean within
-    0.4° and its peak-to-peak below 0.5° (no limit cycle), the straight sections within 0.5°.
+    Judged on the simulator's truth, as the issue states the goal: β within ±0.5° of the
+    target from 1.5 s after the step on (2.5 s at 50 ms), over the 3 s from then its mean
+    within 0.4° and its peak-to-peak below 0.5°, and the same over the last 2 s of 8 s (no
+    limit cycle); the straight sections within 0.5°.
 
-    Measured through the graph (``benchmarks/bench_loop_graph.py``, 24 cases: s1 and s2, 10°
-    and 20°, 0/10/30/50 ms, and two busy processes at 0 and 50 ms): settled (±0.5°) after
-    1.85-3.10 s, mean error 0.09-0.16°; the earlier resistance-PID law cycled with
-    11.8-23.0° peak-to-peak here."""
+    Measured through the graph (``benchmarks/bench_loop_graph.py``: s1 and s2, 10° and 20°,
+    0/10/30/50 ms, and s1 with two busy processes at 0 and 50 ms): see the package README."""
     d = load_robot('fish_3segment')
     drv, ctl = start_graph(ros_graph, 'fish_3segment', driver={'command_latency': latency})
     busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(load)]
     try:
-        _hold_step(ros_graph, d, section, beta_deg)
+        _hold_step(ros_graph, d, section, beta_deg, settle_by=2.5 if latency >= 0.05 else 1.5)
     finally:
         for p in busy:
             p.kill()
@@ -531,7 +530,8 @@ def test_fish_pair_step_holds_without_limit_cycle(ros_graph, section, beta_deg, 
     assert ctl.alive() and drv.alive()
 
 
-def _hold_step(ros_graph: Any, d: Any, section: str, beta_deg: float) -> None:
+def _hold_step(ros_graph: Any, d: Any, section: str, beta_deg: float, settle_by: float
+               ) -> None:
     """Send and judge the held step of :func:`test_fish_pair_step_holds_without_limit_cycle`."""
     probe = Probe(ros_graph)
     probe.wait_ready()
@@ -548,13 +548,14 @@ def _hold_step(ros_graph: Any, d: Any, section: str, beta_deg: float) -> None:
     t = np.array([r[0] for r in rows])
     beta = {s: np.degrees([row[f'{s}/kappa'] * d.section(s).length / 2.0 for _, row in rows])
             for s in d.section_ids}
-    late = t >= 3.5
+    late = t >= settle_by
     assert late.sum() > 50, late.sum()
     err = beta[section][late] - beta_deg
     assert np.all(np.abs(err) <= 0.5), (float(err.min()), float(err.max()))
-    last = beta[section][t >= 6.0]
-    assert abs(float(np.mean(last)) - beta_deg) < 0.4, float(np.mean(last))
-    assert float(np.ptp(last)) < 0.5, float(np.ptp(last))
+    for window in ((t >= settle_by) & (t <= settle_by + 3.0), t >= 6.0):
+        held = beta[section][window]
+        assert abs(float(np.mean(held)) - beta_deg) < 0.4, float(np.mean(held))
+        assert float(np.ptp(held)) < 0.5, float(np.ptp(held))
     for s in d.section_ids:
         if s != section:
             assert float(np.max(np.abs(beta[s][t >= 1.0]))) < 0.5, s

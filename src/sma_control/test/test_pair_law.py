@@ -64,6 +64,84 @@ def test_observer_is_the_first_order_energy_balance():
     assert lw.state[1] == pytest.approx(0.0025 * R * (1 - math.exp(-t / TAU)), rel=1e-9)
 
 
+def _first_order(currents: list[tuple[float, float]], dt: float) -> list[float]:
+    """An independent heat balance of the + wire: τ dP/dt = I²R − P, exact per step."""
+    p, out = 0.0, []
+    for c, _ in currents:
+        p += (c * c * R - p) * (1.0 - math.exp(-dt / TAU))
+        out.append(p)
+    return out
+
+
+def test_measured_currents_on_an_ideal_link_leave_the_prediction_unchanged():
+    """Every sample's measured current is the last command: the lag found is 0 and the
+    state is the commanded prediction's, to rounding."""
+    lw, ref = law(), law()
+    for lw_ in (lw, ref):
+        lw_.start((0.0, 0.0), (R, R))
+    rng = np.random.default_rng(1)
+    last = (0.0, 0.0)
+    for _ in range(400):
+        lw.measure(last, 0.005)
+        assert lw.state == pytest.approx(ref.state, rel=1e-12, abs=1e-15)
+        last = (float(rng.uniform(0.05, 0.5)), 0.05)
+        lw.observe(last, 0.005)
+        ref.observe(last, 0.005)
+    assert lw.lag == 0
+
+
+@pytest.mark.parametrize('delay', [3, 10, 24])
+def test_a_link_delay_is_recognised_and_the_state_stays_ahead_of_it(delay):
+    """Commands reach the wire ``delay`` samples late: the observer finds that lag, and its
+    state is the prediction of the commands (not the late measured heat), so the law sees
+    no delay inside its loop."""
+    lw, ref = law(), law()
+    for lw_ in (lw, ref):
+        lw_.start((0.0, 0.0), (R, R))
+    rng = np.random.default_rng(2)
+    sent: list[tuple[float, float]] = [(0.0, 0.0)] * (delay + 1)
+    for k in range(600):
+        lw.measure(sent[-1 - delay], 0.005)
+        if k > 200:
+            assert lw.lag == delay
+            assert lw.state[0] == pytest.approx(ref.state[0], rel=1e-9)
+        cmd = (float(rng.uniform(0.05, 0.5)) if k % 20 == 0 else sent[-1][0], 0.05)
+        sent.append(cmd)
+        lw.observe(cmd, 0.005)
+        ref.observe(cmd, 0.005)
+
+
+def test_currents_lost_on_a_bursty_link_enter_the_state_from_the_measurement():
+    """A link that delivers commands in bursts of four, 6 samples late (the last of a burst
+    wins, three never flow), and commands alternating 0.45 / 0.1 A: only the 0.1 A ones flow.
+    The commanded prediction alone holds ~20 times the heat of the wire; the observer's state
+    is the heat of the currents that flowed (an independent first-order balance) within 1 %."""
+    lw, ref = law(), law()
+    for lw_ in (lw, ref):
+        lw_.start((0.0, 0.0), (R, R))
+    dt, delay = 0.005, 6
+    sent: list[tuple[float, float]] = []
+    flowing = (0.0, 0.0)
+    applied: list[tuple[float, float]] = []
+    states = []
+    for k in range(1200):
+        if len(sent) > delay and k % 4 == 0:
+            flowing = sent[-1 - delay]            # the burst's last command
+        applied.append(flowing)
+        lw.measure(flowing, dt)
+        states.append(lw.state[0])
+        cmd = (0.45 if k % 2 == 0 else 0.1, 0.05)
+        sent.append(cmd)
+        lw.observe(cmd, dt)
+        ref.observe(cmd, dt)
+    heat = _first_order(applied, dt)[-1]
+    assert heat == pytest.approx(0.01 * R, rel=1e-3)
+    assert ref.state[0] > 10.0 * heat                  # the prediction alone: far off
+    # the prediction over the lag adds the alternating commands' ripple (±7 %), no offset
+    assert np.mean(states[-200:]) == pytest.approx(heat, rel=0.01)
+    assert np.max(np.abs(np.array(states[-200:]) - heat)) < 0.1 * heat
+
+
 def test_inversion_moves_the_model_state_with_the_response_time():
     """On a plant that is the model (first order, τ), the commanded current moves the state
     to its target with τ_r instead of τ (unsaturated), then holds the steady current."""

@@ -119,8 +119,8 @@ control:                       # sma_control (controller): the thermal pair law 
   rescale_threshold: 0.02      # a wire reading > 2 % off its calibrated cold resistance is scaled to it (warned)
   thermal_pair:                # the pairs' law (sma_control/pair_law.py): model of the wire's heat
     response_time: 0.15        # s, the model state reaches its target this fast (tau = 0.757 s from material)
-    hold_response_time: 0.25   # s, the same once the target is held: a jittered link (bursts) overshot 0.15 s
-                               # by up to 1 deg, which the hysteresis then holds
+    hold_response_time: 0.12   # s, the same for a step and a held target (the observer's Smith predictor keeps a
+                               # jittered link's bursts out of it: 0.10 s held 0.34 deg over in-process, 0.12 s 0.18)
     trim_bandwidth: 2.0        # rad/s, crossover of the trim on the sensed bending (margins: sma_control README)
     trim_deadband: 0.004       # rad of kappa*l (0.11 deg of beta): the trim rests within it
     setpoint_lead: 0.1         # s, swim (in-process): tail RMS 17.3 deg (0.4 s: 28.4), body 7.7 deg (5.9)
