@@ -26,6 +26,13 @@ uses exactly that, in three parts:
    wire that has overshot a little is held by its hysteresis rather than switched across it,
    which is what made the earlier law limit-cycle once 20-50 ms of transport were in the loop.
 
+Margins (the observer's loop): with the command I²R = k P* − (k − 1) P̂, k = τ/τ_r, and P̂ the
+Smith predictor of :meth:`ThermalPairLaw.measure`, the loop is
+L(s) = (k − 1)/(τ s + 1) · (1 + e^(−sT) − e^(−sT̂)), T the link delay and T̂ the lag recognised:
+with T̂ = T the delay leaves the loop (the inversion's own first-order loop remains), with T̂ = 0
+(the measured currents alone) it is the delayed loop whose gain margin falls to ~2 at 100 ms;
+:func:`observer_margins` computes them.
+
 Margins (the trim loop): the inverted plant from g to θ is θ_g/(τ_r s + 1)·e^(−sT), θ_g the
 bending gained per unit of g at the target; the trim's rate ω_t/θ_g makes the loop gain
 ω_t/(s (τ_r s + 1)) e^(−sT) at every bending: :func:`trim_margins` computes its phase and
@@ -53,8 +60,8 @@ LAG_SAMPLES = 40      # longest link delay the observer recognises [samples] (0.
 LAG_FILTER = 0.5      # s, mean of the command/measurement mismatch that picks the lag
 LAG_SWITCH = 0.8      # another lag is taken once its mismatch is below this share of the present's
 
-__all__ = ['ThermalPairConfig', 'SteadyTable', 'ThermalPairLaw', 'trim_margins',
-           'wire_time_constant']
+__all__ = ['ThermalPairConfig', 'SteadyTable', 'ThermalPairLaw', 'observer_margins',
+           'trim_margins', 'wire_time_constant']
 
 
 def wire_time_constant(density: float, specific_heat: float, diameter: float,
@@ -504,6 +511,29 @@ class ThermalPairLaw:
         # the crossover ω_t at this operating point
         rate = cfg.trim_bandwidth / self.theta_gain(side, theta_sp)
         self._set_gain(self.gain - rate * (err - math.copysign(band, err)) * dt)
+
+
+def observer_margins(time_constant: float, response_time: float, delay: float, lag: float
+                     ) -> tuple[float, float]:
+    """Phase margin [deg] and gain margin [1] of the observer's loop (module docstring).
+
+    L(s) = (k − 1)/(τ s + 1) · (1 + e^(−sT) − e^(−sT̂)), k = τ/τ_r: ``time_constant`` τ [s],
+    ``response_time`` τ_r [s], ``delay`` T [s] (link and sampling), ``lag`` T̂ [s] (the lag
+    the predictor assumes). Evaluated on a dense logarithmic frequency grid, the phase
+    unwrapped; the lowest phase margin over every gain crossover, inf when the phase never
+    reaches −180°.
+    """
+    k = time_constant / response_time
+    w = np.logspace(-3.0, 4.0, 200001)
+    s = 1j * w
+    loop = (k - 1.0) / (time_constant * s + 1.0) * (1.0 + np.exp(-s * delay) - np.exp(-s * lag))
+    mag = np.abs(loop)
+    phase = np.unwrap(np.angle(loop))
+    cross = np.flatnonzero(np.diff(np.sign(mag - 1.0)))
+    pm = min((180.0 + math.degrees(phase[i]) for i in cross), default=math.inf)
+    down = np.flatnonzero(np.diff(np.sign(phase + math.pi)))
+    gm = 1.0 / mag[down[0]] if down.size else math.inf
+    return pm, float(gm)
 
 
 def trim_margins(bandwidth: float, response_time: float, delay: float

@@ -7,7 +7,7 @@ import pytest
 
 from sma_control.errors import ControlConfigError
 from sma_control.pair_law import (GAIN_STEP, SteadyTable, ThermalPairConfig, ThermalPairLaw,
-                                  trim_margins, wire_time_constant)
+                                  observer_margins, trim_margins, wire_time_constant)
 from sma_kinematics.robot_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
@@ -271,6 +271,33 @@ def test_trim_margins_against_a_frequency_sweep():
     cfg = ThermalPairConfig.from_description(fish, fish.block('control')['thermal_pair'])
     pm, gm, _ = trim_margins(cfg.trim_bandwidth, cfg.held_response_time, 0.05 + 0.03)
     assert pm >= 45.0 and gm >= 3.0, (pm, gm)
+
+
+def test_observer_margins_against_the_closed_form():
+    """The observer's loop against closed forms: with the lag matched, (k − 1)/(τ s + 1)
+    crosses at ω_c = sqrt((k − 1)² − 1)/τ with PM = 180° − atan(ω_c τ) and no −180° crossing;
+    with no prediction (lag 0), (k − 1) e^(−sT)/(τ s + 1) has PM = 180° − atan(ω_c τ) − ω_c T
+    and its gain margin where atan(ω τ) + ω T = 180°. The fish's shipped law: the lag matched,
+    PM >= 45° at 50 ms and no gain limit; half the lag off, still PM >= 45° and GM >= 3."""
+    from scipy.optimize import brentq
+
+    tau, tr = 0.757, 0.12
+    k = tau / tr
+    wc = math.sqrt((k - 1.0) ** 2 - 1.0) / tau
+    for delay in (0.005, 0.055, 0.105):
+        pm, gm = observer_margins(tau, tr, delay, delay)
+        assert pm == pytest.approx(180.0 - math.degrees(math.atan(wc * tau)), abs=0.05)
+        assert gm == math.inf
+        pm, gm = observer_margins(tau, tr, delay, 0.0)
+        assert pm == pytest.approx(180.0 - math.degrees(math.atan(wc * tau) + wc * delay),
+                                   abs=0.05)
+        w180 = brentq(lambda w: math.atan(w * tau) + w * delay - math.pi, 1e-3, 1e4)
+        assert gm == pytest.approx(math.hypot(1.0, w180 * tau) / (k - 1.0), rel=1e-3)
+    fish = load_robot('fish_3segment')
+    cfg = ThermalPairConfig.from_description(fish, fish.block('control')['thermal_pair'])
+    for lag in (0.055, 0.0275, 0.11):
+        pm, gm = observer_margins(cfg.time_constant, cfg.held_response_time, 0.055, lag)
+        assert pm >= 45.0 and gm >= 3.0, (lag, pm, gm)
 
 
 @pytest.mark.parametrize('raw, match', [
