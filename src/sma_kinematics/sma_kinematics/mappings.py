@@ -50,7 +50,7 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
+from scipy.optimize._zeros import _brentq
 
 from .arc import Arc, arcs_to_array
 from .errors import ConfigurationError, InconsistentStrainsError
@@ -378,7 +378,20 @@ class StrainSolver:
             raise ConfigurationError(
                 f'robot {self.description.id!r} has {self._n_wires} wires, got strains of '
                 f'shape {np.shape(strains)!r}')
-        return list(map(Arc._make, self._solve(eps).tolist()))
+        if self._groups:
+            return list(map(Arc._make, self._solve(eps).tolist()))
+        # no ideally guided section: every section is a root (or a failure), solved on plain
+        # floats without the batch bookkeeping of _solve (the control loop's path)
+        self._check(eps)
+        targets = self._targets(eps)
+        q = (targets @ self._pinv_t).tolist()
+        arcs = []
+        for plan in self._plans:
+            if plan.error is not None:
+                cls, text = plan.error
+                raise cls(text)
+            arcs.append(Arc._make(_spacer_root(plan, q[plan.rows], targets)))
+        return arcs
 
     def partial(self, strains: ArrayLike) -> tuple[list[Arc], tuple[int, ...]]:
         """Configuration of every section whose wires are all measured.
@@ -440,13 +453,21 @@ class StrainSolver:
                 f'shape {np.shape(strains)!r}')
         return self._solve(eps)
 
-    def _solve(self, eps: NDArray) -> NDArray:
+    @staticmethod
+    def _check(eps: NDArray) -> None:
         if not np.isfinite(eps).all():
             raise ConfigurationError(f'strains must be finite, got {eps!r}')
         if (eps <= -1.0).any():
             raise ConfigurationError(f'strains must be > -1, got {eps!r}')
+
+    def _targets(self, eps: NDArray) -> NDArray:
+        """Path lengths [m] the strains give (module docstring)."""
         g = self._geometry
-        targets = g.straight_length * (1.0 + eps) / (1.0 + g.prestrain)
+        return g.straight_length * (1.0 + eps) / (1.0 + g.prestrain)
+
+    def _solve(self, eps: NDArray) -> NDArray:
+        self._check(eps)
+        targets = self._targets(eps)
         q = targets @ self._pinv_t                        # (..., rows)
         w = self._const - q                               # guided solution (S = 1)
         out = np.empty(eps.shape[:-1] + (self._n_sections, 3))
@@ -498,7 +519,7 @@ class StrainSolver:
             for r in range(flat_t.shape[0]):
                 try:
                     flat_out[r, plan.index] = _spacer_root(plan, flat_q[r, plan.rows].tolist(),
-                                                           flat_t[r, plan.wires])
+                                                           flat_t[r])
                 except InconsistentStrainsError as exc:
                     if not batch:
                         raise
@@ -506,36 +527,44 @@ class StrainSolver:
 
 
 def _spacer_root(plan: _SectionPlan, q: list[float], targets: NDArray) -> tuple:
-    """``(kappa, phi, l)`` of a spacer-disk section from ``q = P L`` (module docstring)."""
+    """``(kappa, phi, l)`` of a spacer-disk section from ``q = P L`` (module docstring);
+    ``targets`` the path lengths of every wire (for the messages)."""
     n = plan.n_segments
+    two_n = 2.0 * n
     c = plan.const
+    # G(t) with the spacer factor S = sinc(t / 2n) inlined (as _sinc_half)
     if plan.free:
         norm = math.hypot(*q[1:])
 
         def g_fun(t: float) -> float:
-            return t * _sinc_half(t, n) - norm
+            x = t / two_n
+            return t * (math.sin(x) / x if x != 0.0 else 1.0) - norm
     elif plan.planar:
         c0, q0 = c[0], q[0]
 
         def g_fun(t: float) -> float:
-            s = _sinc_half(t, n)
+            x = t / two_n
+            s = math.sin(x) / x if x != 0.0 else 1.0
             return t * s - abs(s * c0 - q0)
     else:
         c0, c1, q0, q1 = c[0], c[1], q[0], q[1]
 
         def g_fun(t: float) -> float:
-            s = _sinc_half(t, n)
+            x = t / two_n
+            s = math.sin(x) / x if x != 0.0 else 1.0
             return t * s - math.hypot(s * c0 - q0, s * c1 - q1)
 
     if g_fun(0.0) >= 0.0:
         t = 0.0
     else:
         top = n * math.pi
-        if g_fun(top) <= 0.0:
+        if not g_fun(top) > 0.0:
             raise InconsistentStrainsError(
                 f'section {plan.id!r}: no configuration with < 180 deg per spacer segment '
-                f'gives path lengths {targets!r} m')
-        t = brentq(g_fun, 0.0, top, xtol=1e-300, rtol=4.0 * np.finfo(float).eps, maxiter=200)
+                f'gives path lengths {targets[plan.wires]!r} m')
+        # scipy.optimize.brentq's compiled core, the same root: without the wrapper's argument
+        # checks and per-evaluation NaN test (G is finite here), a third of a solve's cost
+        t = _brentq(g_fun, 0.0, top, 1e-300, _RTOL, 200, (), False, True)
     s = _sinc_half(t, n)
     # The solution w = (S w) / S: fixed length S P (l..l) - q, free length -q.
     if plan.free:
@@ -544,14 +573,17 @@ def _spacer_root(plan: _SectionPlan, q: list[float], targets: NDArray) -> tuple:
         ell, bend = plan.length, [(s * ci - qi) / s for ci, qi in zip(c, q)]
     if ell <= 0.0:
         raise InconsistentStrainsError(
-            f'section {plan.id!r}: path lengths {targets!r} m give a non-positive length '
-            f'{ell!r} m')
+            f'section {plan.id!r}: path lengths {targets[plan.wires]!r} m give a non-positive '
+            f'length {ell!r} m')
     if plan.planar:
         return bend[0] / ell, 0.0, ell
     u, v = bend
     # Magnitude from the root (consistent with S), direction from the least-squares vector.
     return (t / ell if t > 0.0 else math.hypot(u, v) / ell), math.atan2(v, u), ell
 
+
+#: relative tolerance of the spacer root: brentq's smallest (4 eps)
+_RTOL = 4.0 * float(np.finfo(float).eps)
 
 _SOLVER_CACHE: dict[tuple[int, bool | None], tuple[object, StrainSolver]] = {}
 
