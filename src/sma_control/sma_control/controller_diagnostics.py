@@ -75,8 +75,7 @@ def _condition(p: ControllerParts, settings: ControllerSettings, out: LoopOutput
     if now - err.last_time < REJECT_WARN_TIME:
         return ERROR, f'internal error in {err.last}'
     if now - guard.last_nonfinite_time < OUTPUT_ERROR_TIME:
-        return ERROR, (f'non-finite current for {guard.last_nonfinite} replaced by 0 A '
-                       f'({guard.nonfinite_outputs} so far)')
+        return ERROR, guard.message
     not_driving = p.driver.not_driving(now) if p.driver is not None else ''
     if not_driving:
         return WARN, (f'driver drives no current ({not_driving}): wires not judged, shape '

@@ -24,7 +24,7 @@ the steady clock whatever ``use_sim_time`` says (ROS time only stamps messages).
 exception ends the spin: it is caught, counted, logged (throttled) and reported; a failed
 control step commands zero.
 
-The parts, none of them using rclpy: parameters and settings in
+The parts, none of them using rclpy: parameters, settings and run-time changes in
 :mod:`~sma_control.controller_parameters`, the control step in
 :mod:`~sma_control.controller_step`, setpoints in :mod:`~sma_control.setpoints`, stale input,
 implausible samples, failed wires and the output guard in :mod:`~sma_control.supervision`,
@@ -61,18 +61,15 @@ from .controller_diagnostics import (DROP_WARN_TIME, KINEMATICS_TIMEOUT, NODE_NA
                                      diagnostic_array, node_status)
 from .controller_parameters import (CONTROL_RATE_RANGE, PRESET_PARAMETER, SETTING_NAMES,
                                     SETTING_PARAMETERS, STALE_TIMEOUT_CEILING,
-                                    STARTUP_PARAMETERS, ControllerSettings, apply_settings,
-                                    build_settings, check_change, check_executor,
-                                    check_sim_time, declarations, load_runtime_sensing,
-                                    load_sensing)
+                                    STARTUP_PARAMETERS, ControllerSettings, RuntimeParameters,
+                                    apply_settings, build_settings, check_executor,
+                                    declarations, load_sensing, resolve_node)
 from .controller_step import ControlStep
 from .driver_status import DriverWatch
-from .errors import ControlError, SetpointError
-from .feedforward import preset_times
 from .loop import ControlLoop, LoopConfig
-from .measurement import check_sample, describe_faults, nominal_resistance
+from .measurement import nominal_resistance
 from .setpoints import SECTIONS, WIRES, SetpointStore
-from .state_topic import MODE_CODES, STATE_FIELDS, state_names, state_values
+from .state_topic import MODE_CODES, STATE_FIELDS, StateRate, state_names, state_values
 from .supervision import (CallbackErrors, InputWatch, KinematicsWatch, LogThrottle,
                           OutputGuard, WireSupervisor)
 from .types import LoopOutput
@@ -124,28 +121,27 @@ class ControllerNode(Node):
         base = LoopConfig.from_description(d, load_calibration=False)
         for decl in declarations(SETTING_PARAMETERS + (PRESET_PARAMETER,), d, base):
             declare(self, *decl)
-        self.settings = build_settings(self._values(), d)
-        self.start_settings = self.settings     # runtime bounds of the safety parameters
-        sensing = load_sensing(self.settings.calibration, d)
-        self._start_mapped = frozenset(sensing.maps) if sensing is not None else frozenset()
-        self._pending_sensing = None              # a validated calibration, applied next
-        self.loop = ControlLoop(d, replace(base, sensing=sensing,
-                                           stale_timeout=self.settings.stale_timeout))
-        self._apply_settings(self.settings, reload_calibration=False)
+        self.runtime = RuntimeParameters(self._values(), d)
+        self.settings = s = self.runtime.start                 # the settings in force
+        sensing = self.runtime.sensing
+        self.loop = ControlLoop(d, replace(base, sensing=sensing, stale_timeout=s.stale_timeout))
+        apply_settings(self.loop, s)
 
         # the parts (no ROS) and the node's own run-time state
         self._throttled = LogThrottle(self.get_logger(), self._now, LOG_THROTTLE)
-        self.inputs = InputWatch(self.wire_ids, d.id)
+        self.inputs = InputWatch(self.wire_ids, d.id, self._throttled, self._event_diagnostics)
         self.wires = WireSupervisor([w.section for w in d.wires], self._on_wire_failed,
                                     self._on_wire_recovered)
         self.output_guard = OutputGuard(self.wire_ids)
         self.errors = CallbackErrors(self._throttled, self._now)
         self.kinematics = KinematicsWatch()
-        self.driver = DriverWatch(status_name(self._resolve_node(driver_node), 'driver'))
+        self.driver = DriverWatch(status_name(resolve_node(driver_node, self.get_namespace()),
+                                              'driver'))
         self.setpoints = SetpointStore(self.loop, d, self._reject, self._on_clamp,
                                        self._event_diagnostics)
+        # a run taking its first sample drops every setpoint (control thread)
         self.autotuner = Autotuner(self.loop, d, nominal_resistance(d), self.get_logger(),
-                                   self._set_gains, self._on_autotune_start,
+                                   self._set_gains, self.setpoints.drop_all,
                                    self._publish_diagnostics)
         self._step = ControlStep(self.loop, self.setpoints, self.wires, self.autotuner,
                                  self._throttled)
@@ -155,7 +151,7 @@ class ControllerNode(Node):
             robot_hardware_id(hardware_id, self.get_namespace(), d.id), self.driver)
         self._steps = 0
         self._last_output: LoopOutput | None = None
-        self._last_state_pub = -math.inf
+        self._state_rate = StateRate()
         self._last_currents = np.zeros(self.n)        # A, last commanded
         self._last_event_diag = -math.inf
 
@@ -199,7 +195,7 @@ class ControllerNode(Node):
         self._state_msg.name = state_names(self.wire_ids)
         self.get_logger().info(
             f'robot {d.id!r} ({d.mode}), {self.n} channels, control_rate '
-            f'{self.settings.control_rate:g} Hz, calibration '
+            f'{s.control_rate:g} Hz, calibration '
             f'{sensing.source if sensing is not None else "none"!r}')
 
     # parameters ---------------------------------------------------------------------------
@@ -210,41 +206,20 @@ class ControllerNode(Node):
 
     def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
         changes = {prm.name: prm.value for prm in params}
-        try:
-            check_sim_time(changes, self.get_parameter('use_sim_time').value)
-            self.autotuner.check_hold(changes)
-            settings = check_change(changes, self._values(changes), self.description,
-                                    self.start_settings)
-            if 'calibration' in changes:
-                self._pending_sensing = load_runtime_sensing(
-                    settings.calibration, self.description, self._start_mapped)
-        except (ControlError, KeyError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+        ok, reason = self.runtime.validate(changes, self._values(changes),
+                                           self.get_parameter('use_sim_time').value,
+                                           self.autotuner.check_hold)
+        return SetParametersResult(successful=ok, reason=reason)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         names = {prm.name for prm in params}
-        self.settings = build_settings(self._values(), self.description)
-        self._apply_settings(self.settings, reload_calibration='calibration' in names)
-        if 'preset' in names:
-            preset = self.get_parameter('preset').value
-            if preset:
-                sched = self.loop.set_activation_times(preset_times(preset))
-                self.get_logger().info(
-                    f'preset {preset!r}: {len(sched)} activations queued, '
-                    f'{sum(a.duration for a in sched):.1f} s of heating')
+        self.settings = self.runtime.apply(self.loop, names, self._values(),
+                                           self.get_parameter('preset').value,
+                                           self.get_logger().info)
         if 'stale_timeout' in names or 'control_rate' in names:
             self.destroy_timer(self._stale_timer)
             self._stale_timer = self._start_watch()
         self.autotuner.retarget(self.settings)
-
-    def _apply_settings(self, s: ControllerSettings, reload_calibration: bool) -> None:
-        apply_settings(self.loop, s)
-        if reload_calibration:
-            sensing = self._pending_sensing
-            self.loop.set_sensing(sensing)
-            self.get_logger().info(f'calibration: '
-                                   f'{sensing.source if sensing is not None else "none"!r}')
 
     def _set_gains(self, kp: float, ti: float, td: float) -> list[str]:
         """Set the PID gains as parameters; the reasons of the refused ones."""
@@ -282,16 +257,10 @@ class ControllerNode(Node):
 
     # setpoints and failed wires -----------------------------------------------------------
     def _on_section_setpoint(self, msg: JointState) -> None:
-        try:
-            self.setpoints.store_sections(msg, self.wires.failed)
-        except (SetpointError, ControlError, ValueError) as exc:
-            self._reject(SECTIONS, str(exc))
+        self.setpoints.take(SECTIONS, msg, self.wires.failed)
 
     def _on_wire_setpoint(self, msg: JointState) -> None:
-        try:
-            self.setpoints.store_wires(msg, self.wires.failed)
-        except (SetpointError, ControlError, ValueError) as exc:
-            self._reject(WIRES, str(exc))
+        self.setpoints.take(WIRES, msg, self.wires.failed)
 
     def _reject(self, topic: str, reason: str) -> None:
         self.setpoints.note_reject(topic, reason, self._now())
@@ -304,8 +273,7 @@ class ControllerNode(Node):
 
     def _on_clear(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
-        self.loop.clear_setpoints()
-        self.setpoints.clear()
+        self.setpoints.drop_all()
         recovered = [self.wire_ids[j] for j in self.wires.reset()]
         response.success = True
         response.message = 'setpoints cleared: every wire idle'
@@ -326,12 +294,6 @@ class ControllerNode(Node):
                                f'setpoints')
         self._publish_diagnostics()
 
-    def _resolve_node(self, name: str) -> str:
-        """Fully qualified name of node ``name`` (relative: in this node's namespace)."""
-        if name.startswith('/'):
-            return name
-        return f"{self.get_namespace().rstrip('/')}/{name}"
-
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         """The driver's status: whether it drives the commanded currents."""
         if not self.driver.take(msg.status, self._now()):
@@ -347,23 +309,11 @@ class ControllerNode(Node):
     # the control step ---------------------------------------------------------------------
     def _on_wire_states(self, msg: JointState) -> None:
         arrival = self._now()
-        try:
-            r, i = self.inputs.read(list(msg.name), msg.position, msg.effort)
-        except ValueError as exc:
-            self.inputs.bad(str(exc))
-            self._throttled('bad sample', 'error', f'wire_states ignored: {exc}')
-            return
-        faults = check_sample(r, i, self.loop.measurement_limits)
-        if faults:
-            # before anything of the sample (stamp, values) enters a state: the next valid
-            # sample continues as after a lost one
-            self.inputs.drop(describe_faults(faults), arrival)
-            self._throttled('dropped sample', 'warning',
-                            f'wire_states sample dropped ({self.inputs.dropped} so far): '
-                            f'implausible {self.inputs.last_dropped}')
-            self._event_diagnostics()
-            return
-        resumed = self.inputs.accept(arrival)
+        sample = self.inputs.take(list(msg.name), msg.position, msg.effort,
+                                  self.loop.measurement_limits, arrival)
+        if sample is None:
+            return                                 # unusable or implausible: logged, counted
+        r, i, resumed = sample
         stamp = _stamp_seconds(msg.header.stamp) or arrival
         if resumed:
             self.get_logger().info('wire_states fresh again: control resumes')
@@ -381,15 +331,9 @@ class ControllerNode(Node):
         self._strain_msg.position = _float_array(out.strains)
         self.pub_strain.publish(self._strain_msg)
         self.kinematics.last_strain_pub = arrival
-        rate = self.settings.state_rate
-        if rate == 0.0 or stamp - self._last_state_pub >= 1.0 / rate or stamp < \
-                self._last_state_pub:
-            self._last_state_pub = stamp
+        if self._state_rate.due(stamp, self.settings.state_rate):
             self._publish_state(msg.header.stamp, out, currents)
-        for flag in out.state.flags:
-            if last is None and flag.startswith('dt'):
-                continue                         # the first sample has no period: expected
-            self._throttled(f'flag {flag[:24]}', 'warning', flag)
+        self._step.log_flags(out, last)
         if resumed:
             self._publish_diagnostics()
 
@@ -398,10 +342,7 @@ class ControllerNode(Node):
         counted and reported ERROR); the values published."""
         currents, replaced = self.output_guard.check(currents, self._now())
         if replaced:
-            guard = self.output_guard
-            self._throttled('non-finite output', 'error',
-                            f'non-finite current for {guard.last_nonfinite} replaced by 0 A '
-                            f'({guard.nonfinite_outputs} so far)')
+            self._throttled('non-finite output', 'error', self.output_guard.message)
             self._event_diagnostics()
         self._command_msg.data = _float_array(currents)
         self.pub_command.publish(self._command_msg)
@@ -444,11 +385,6 @@ class ControllerNode(Node):
                                                                   self.inputs.fresh)
         return response
 
-    def _on_autotune_start(self) -> None:
-        """A run takes its first sample: every setpoint is dropped (control thread)."""
-        self.loop.clear_setpoints()
-        self.setpoints.clear()
-
     # diagnostics --------------------------------------------------------------------------
     def _node_status(self) -> Any:
         return node_status(self._parts, self.settings, self._last_output, self._steps,
@@ -459,10 +395,8 @@ class ControllerNode(Node):
                                self._last_currents, self.pub_strain.get_subscription_count(),
                                self._now(), self.get_clock().now().to_msg())
         kinematics = arr.status[-1]
-        lost = kinematics.level != OK
-        if lost and not self.kinematics.lost:
+        if self.kinematics.report(kinematics.level != OK):
             self._throttled('kinematics', 'warning', kinematics.message)
-        self.kinematics.lost = lost
         self.pub_diag.publish(arr)
 
     def _event_diagnostics(self) -> None:

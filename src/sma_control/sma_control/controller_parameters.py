@@ -5,20 +5,21 @@ Every parameter is one :class:`ParameterSpec` in :data:`STARTUP_PARAMETERS`,
 default). :func:`declarations` derives the ROS declarations (a ``ParameterDescriptor`` with
 the range) from it, :func:`build_settings` the range checks; the rules that tie several
 parameters together follow the range checks in :func:`build_settings` and
-:func:`check_change`. No rclpy here: the node declares and reads the parameters.
+:func:`check_change`. :class:`RuntimeParameters` validates a run-time change and applies it.
+No rclpy here: the node declares and reads the parameters.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Mapping
+from typing import Any, Callable, Collection, Mapping
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from sma_kinematics.parameters import HARDWARE_ID_TEXT, descriptor
 from sma_kinematics.runtime import EXECUTORS, THREAD_PRIORITY_RANGE
 
-from .errors import ControlConfigError
+from .errors import ControlConfigError, ControlError
 from .feedforward import TABLE_I_TRIALS, preset_times
 from .identification import RULES
 from .loop_config import LoopConfig, calibration_path
@@ -383,6 +384,73 @@ def load_runtime_sensing(name: str, description: Any, start_mapped: frozenset[st
             f'which had one at start: their strains and the eps_T strain limit acting on '
             f'them would be lost (at runtime the maps may be replaced, not removed)')
     return sensing
+
+
+class RuntimeParameters:
+    """The settings of one node from its start on: validated run-time changes, applied.
+
+    ``values`` maps every name of :data:`SETTING_NAMES` to its start value; :attr:`start`
+    (the run-time bounds of the safety parameters) and :attr:`sensing` (the calibration at
+    start, :func:`load_sensing`) are built from it. A change is checked by :meth:`validate`
+    (which also loads a changed calibration) and then made by :meth:`apply`.
+
+    Raises (from the constructor)
+    ------
+    ControlError, KeyError
+        For a bad value or calibration (the message names the parameter).
+    """
+
+    def __init__(self, values: Mapping[str, Any], description: Any) -> None:
+        self.description = description
+        self.start = build_settings(values, description)
+        self.sensing = load_sensing(self.start.calibration, description)
+        self._start_mapped = (frozenset(self.sensing.maps) if self.sensing is not None
+                              else frozenset())
+        self._pending_sensing: SelfSensing | None = None     # validated, applied next
+
+    def validate(self, changes: Mapping[str, Any], values: Mapping[str, Any],
+                 use_sim_time: bool, check_hold: Callable[[Mapping[str, Any]], None]
+                 ) -> tuple[bool, str]:
+        """Whether the run-time change ``changes`` (name -> value) may be made, and the
+        reason if not. ``values``: every setting with the change applied; ``use_sim_time``
+        its current value; ``check_hold(changes)`` raises :class:`ControlError` for a
+        parameter an ``~/autotune`` run holds. A changed calibration is loaded here."""
+        try:
+            check_sim_time(changes, use_sim_time)
+            check_hold(changes)
+            settings = check_change(changes, values, self.description, self.start)
+            if 'calibration' in changes:
+                self._pending_sensing = load_runtime_sensing(
+                    settings.calibration, self.description, self._start_mapped)
+        except (ControlError, KeyError) as exc:
+            return False, str(exc)
+        return True, ''
+
+    def apply(self, loop: Any, names: Collection[str], values: Mapping[str, Any], preset: str,
+              log: Callable[[str], None]) -> ControllerSettings:
+        """Make the validated change of the parameters ``names`` on ``loop`` (a
+        :class:`sma_control.loop.ControlLoop`; ``values``: every setting, ``preset`` the
+        value of ``preset``): the settings (:func:`apply_settings`), the calibration
+        :meth:`validate` loaded, a preset's activation times; ``log(text)`` logs at info.
+        The settings in force after it."""
+        settings = build_settings(values, self.description)
+        apply_settings(loop, settings)
+        if 'calibration' in names:
+            sensing = self._pending_sensing
+            loop.set_sensing(sensing)
+            log(f'calibration: {sensing.source if sensing is not None else "none"!r}')
+        if 'preset' in names and preset:
+            sched = loop.set_activation_times(preset_times(preset))
+            log(f'preset {preset!r}: {len(sched)} activations queued, '
+                f'{sum(a.duration for a in sched):.1f} s of heating')
+        return settings
+
+
+def resolve_node(name: str, namespace: str) -> str:
+    """Fully qualified name of node ``name`` (``driver_node``; relative: in ``namespace``)."""
+    if name.startswith('/'):
+        return name
+    return f"{namespace.rstrip('/')}/{name}"
 
 
 #: ``--help`` of ``ros2 run sma_control controller``

@@ -5,7 +5,8 @@ In order: decimation to ``control_rate``, or to ``idle_rate`` while no setpoint 
 failed-wire check, the control law
 (:meth:`sma_control.loop.ControlLoop.update`, or for a feed-forward robot the catch-up over
 an input gap with the relay held), the ``~/autotune`` step in place of the loop's currents
-while a run is in progress, 0 A on failed wires. Publishing is the node's.
+while a run is in progress, 0 A on failed wires; the output's flags logged
+(:meth:`ControlStep.log_flags`). Publishing is the node's.
 """
 
 from __future__ import annotations
@@ -95,6 +96,14 @@ class ControlStep:
             currents = currents.copy()
             currents[list(failed)] = 0.0
         return currents, out, last
+
+    def log_flags(self, out: LoopOutput, last: float | None) -> None:
+        """Log the flags of a step's output ``out`` (throttled per flag); ``last`` is the
+        stamp of the step before (None: the first step, which has no period: expected)."""
+        for flag in out.state.flags:
+            if last is None and flag.startswith('dt'):
+                continue
+            self._log(f'flag {flag[:24]}', 'warning', flag)
 
     def _catch_up(self, r: np.ndarray, i: np.ndarray, last: float, gap: float,
                   stale_timeout: float) -> LoopOutput:

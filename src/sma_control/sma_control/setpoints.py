@@ -22,10 +22,11 @@ SECTIONS, WIRES = 'setpoint/sections', 'setpoint/wires'
 class SetpointStore:
     """Stored and applied setpoints of a :class:`~sma_control.loop.ControlLoop`.
 
-    ``reject(topic, reason)`` is called for a setpoint the loop refuses when it is applied,
-    ``clamped(key, message)`` for each one it clamps (``key``: ``section <id>`` or ``wire
-    <id>``), ``clamps_changed()`` when the set of clamped setpoints changed. Stored entries
-    are ``('shape', (kappa, phi))`` or ``('wires', {wire: resistance})`` per section id.
+    ``reject(topic, reason)`` is called for a message :meth:`take` rejects and for a setpoint
+    the loop refuses when it is applied, ``clamped(key, message)`` for each one it clamps
+    (``key``: ``section <id>`` or ``wire <id>``), ``clamps_changed()`` when the set of
+    clamped setpoints changed. Stored entries are ``('shape', (kappa, phi))`` or
+    ``('wires', {wire: resistance})`` per section id.
     """
 
     def __init__(self, loop: Any, description: Any, reject: Callable[[str, str], None],
@@ -51,6 +52,17 @@ class SetpointStore:
         self.rejected += 1
         self.last_reject_reason = f'{topic}: {reason}'
         self.last_reject_time = now
+
+    def take(self, topic: str, msg: Any, failed: Mapping[int, str]) -> None:
+        """A message of ``topic`` (:data:`SECTIONS` or :data:`WIRES`) arrived: stored
+        (:meth:`store_sections`, :meth:`store_wires`), or rejected as a whole (``reject``)."""
+        try:
+            if topic == SECTIONS:
+                self.store_sections(msg, failed)
+            else:
+                self.store_wires(msg, failed)
+        except (SetpointError, ControlError, ValueError) as exc:
+            self._reject(topic, str(exc))
 
     def store_sections(self, msg: Any, failed: Mapping[int, str]) -> None:
         """Validate and store a ``setpoint/sections`` message (``failed``: failed wires).
@@ -124,6 +136,12 @@ class SetpointStore:
         self.pending.clear()
         self.in_force.clear()
         self.clamp_active.clear()
+
+    def drop_all(self) -> None:
+        """Drop every setpoint, the loop's and the stored ones (``~/clear``, an ``~/autotune``
+        run taking its first sample)."""
+        self._loop.clear_setpoints()
+        self.clear()
 
     def _section_of(self, wire: str) -> str:
         return self._description.wires[self._wire_index[wire]].section

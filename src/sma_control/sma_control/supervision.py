@@ -26,14 +26,28 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .measurement import check_sample, describe_faults
+
+
+def _no_log(key: str, level: str, text: str) -> None:
+    pass
+
 
 class InputWatch:
     """Counts and state of the ``wire_states`` input (steady-clock times [s]) of the wires
-    ``wire_ids`` (description order) of robot ``robot_id``."""
+    ``wire_ids`` (description order) of robot ``robot_id``.
 
-    def __init__(self, wire_ids: list[str], robot_id: str) -> None:
+    :meth:`take` logs an unusable message or a dropped sample with ``log(key, level, text)``
+    (throttled, :class:`LogThrottle`) and calls ``on_drop()`` after a dropped one.
+    """
+
+    def __init__(self, wire_ids: list[str], robot_id: str,
+                 log: Callable[[str, str, str], None] = _no_log,
+                 on_drop: Callable[[], None] | None = None) -> None:
         self._wire_ids = list(wire_ids)
         self._robot_id = robot_id
+        self._log = log
+        self._on_drop = on_drop
         self._names: list[str] | None = None        # last name list
         self._order: np.ndarray | None = None       # message index of each description wire
         self.samples = 0                        # valid samples
@@ -45,6 +59,30 @@ class InputWatch:
         self.last_arrival: float | None = None  # of the last valid sample
         self.stale = False
         self.stale_events = 0
+
+    def take(self, names: list[str], position: Sequence[float], effort: Sequence[float],
+             limits: Any, arrival: float) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """A ``wire_states`` message arrived at ``arrival``: its resistances [Ω] and currents
+        [A] in description order and whether it ends a stale input; None for an unusable
+        message (:meth:`bad`) or a sample with a value impossible within ``limits``
+        (:func:`sma_control.measurement.check_sample`; :meth:`drop`)."""
+        try:
+            r, i = self.read(names, position, effort)
+        except ValueError as exc:
+            self.bad(str(exc))
+            self._log('bad sample', 'error', f'wire_states ignored: {exc}')
+            return None
+        faults = check_sample(r, i, limits)
+        if faults:
+            # before anything of the sample (stamp, values) enters a state: the next valid
+            # sample continues as after a lost one
+            self.drop(describe_faults(faults), arrival)
+            self._log('dropped sample', 'warning', f'wire_states sample dropped '
+                      f'({self.dropped} so far): implausible {self.last_dropped}')
+            if self._on_drop is not None:
+                self._on_drop()
+            return None
+        return r, i, self.accept(arrival)
 
     def read(self, names: list[str], position: Sequence[float], effort: Sequence[float]
              ) -> tuple[np.ndarray, np.ndarray]:
@@ -265,6 +303,12 @@ class OutputGuard:
         self.last_nonfinite_time = now
         return np.where(bad, 0.0, currents), True
 
+    @property
+    def message(self) -> str:
+        """The log line of the last replacement."""
+        return (f'non-finite current for {self.last_nonfinite} replaced by 0 A '
+                f'({self.nonfinite_outputs} so far)')
+
 
 class KinematicsWatch:
     """Arrival times [s, steady] of ``sections`` and of the last ``wire_strain`` published."""
@@ -279,6 +323,13 @@ class KinematicsWatch:
         self.sections_seen = now
         returned, self.lost = self.lost, False
         return returned
+
+    def report(self, lost: bool) -> bool:
+        """The diagnostics report the kinematics ``lost`` (or not); whether that starts a
+        loss (the edge to log)."""
+        starts = lost and not self.lost
+        self.lost = lost
+        return starts
 
 
 class CallbackErrors:
