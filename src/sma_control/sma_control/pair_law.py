@@ -9,11 +9,13 @@ uses exactly that, in three parts:
 
 1. **Observer.** P̂ follows the heating power I²R the wire was given through τ:
    τ dP̂/dt = I²R − P̂, the model's estimate of the wire's thermal state in W (the steady
-   power that would hold the present temperature).
+   power that would hold the present temperature). "Given" is a Smith predictor
+   (:meth:`ThermalPairLaw.measure`): the heat of the currents the driver measured, which
+   reached the wire one link delay late, advanced by what was commanded since.
 2. **Inversion.** The state wanted is P* = g · P_table(θ*), the steady power of the branch the
    target is reached on (heating when the target grew, cooling when it shrank). The command
    I² R = P̂ + (P* − P̂) · τ / τ_r moves the model state to P* with the response time τ_r < τ
-   instead of τ (a gentler τ_r for a step than for a moving target): a boost while the wire
+   instead of τ (its own τ_r for a step and for a moving target): a boost while the wire
    is far from its target, the steady current once there,
    saturated between the pre-heat floor and the wire's limit. It needs no feedback and reacts to
    no delay: the delay between the command and the wire only shifts the response in time.
@@ -91,9 +93,10 @@ class ThermalPairConfig:
         moves (it changed again within ``CATCH_HOLD`` of its last change: tracking).
     hold_response_time : float
         τ_r [s] for a step (a target changed after being held) and a held target; NaN = the
-        same as ``response_time``. A gentler end of the approach: samples and commands that
-        travel in bursts hold the falling boost current longer than the observer assumes, and
-        the extra heat is an overshoot the hysteresis keeps.
+        same as ``response_time``. Before the observer was a Smith predictor on the measured
+        currents, a jittered link made this gentler: commands travelling in bursts held the
+        falling boost longer than an observer of the commands assumed, and the extra heat was
+        an overshoot the hysteresis kept.
     trim_bandwidth : float
         ω_t [rad/s]: crossover of the trim loop; the trim's rate per radian of bending error
         is ω_t / θ_g at the target's operating point (θ_g = P / (dP/dθ), the bending per unit
