@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from sma_kinematics.arc import Arc
-from sma_kinematics.mappings import arcs_from_strains, wire_strains
+from sma_kinematics.mappings import strain_solver, wire_strains
 
 from .activation_queue import ActivationQueue
 from .allocation import clamp_section
@@ -94,19 +94,21 @@ class ControlLoop:
                           for s in self.section_ids]
         self._section_of = np.array([self._section_index[w.section]
                                      for w in description.wires])
-        self._max = np.array([w.max_current for w in description.wires])
-        self._prestrain = np.array([w.prestrain for w in description.wires])
+        self._max = [float(w.max_current) for w in description.wires]
+        self._prestrain = [float(w.prestrain) for w in description.wires]
+        self._lengths = [float(s.length) for s in description.sections]
+        self._solver = strain_solver(description)
         #: plausible measurement bands (:mod:`sma_control.measurement`)
         self.measurement_limits = MeasurementLimits.from_description(description)
         self.feed_forward = description.mode == 'feed_forward'
         self._queue = (ActivationQueue(TendrilModel(description, config.feed_forward),
                                        self.wire_ids) if self.feed_forward else None)
-        self._drives = [WireDrive(float(m), config) for m in self._max]
+        self._drives = [WireDrive(m, config) for m in self._max]
         self._rest = RestResistance(self.wire_ids, self._prestrain, config)
         self._pair_bending = PairBending(description)
         self._sections: list[SectionControl] = []
         slopes = ResistanceSlopes(self.wire_ids, self._pair_bending, config.nominal_slope)
-        top = float(np.max(self._max)) if self._n else 1.0
+        top = max(self._max, default=1.0)
         for i, sid in enumerate(self.section_ids):
             idx = self._wires_of[i]
             pair = self._pair_bending.pairs.get(i)
@@ -120,10 +122,9 @@ class ControlLoop:
             self._sections.append(section)
         self._pairs = [s for s in self._sections if isinstance(s, PairSection)]
         self._all_pairs = len(self._pairs) == len(self._sections)
-        self._spatial_wires = np.array(
-            [j for s, sec in zip(self._sections, description.sections)
-             if isinstance(s, SpatialSection) and sec.kind != 'tendril' for j in s.wires],
-            dtype=int)
+        self._spatial_wires = tuple(
+            j for s, sec in zip(self._sections, description.sections)
+            if isinstance(s, SpatialSection) and sec.kind != 'tendril' for j in s.wires)
         self.config = config
         self.reset()
 
@@ -339,8 +340,11 @@ class ControlLoop:
                               extra={'dropped': faults})
             strains = (self._queue.strains() if self._queue is not None
                        else self._sensed_strains())
-            return LoopOutput(sig.last_currents.copy(), strains, state)
-        r = np.where(np.isfinite(r) & (r > 0.0), r, np.nan)
+            return LoopOutput(np.array(sig.last_currents), strains, state)
+        # the sample as plain floats (a few wires: no array round trips from here on); NaN
+        # where the resistance is not a positive finite number
+        rs = [x if 0.0 < x < math.inf else math.nan for x in r.tolist()]
+        cs = i_meas.tolist()
         flags = self._pending_flags
         self._pending_flags = []
         stale = False
@@ -350,47 +354,54 @@ class ControlLoop:
             flags.append(f'input gap of {now - sig.now:.3f} s > stale_timeout')
         sig.now = now
         if not (dt > 0.0 and math.isfinite(dt)):
-            return self._hold_output(now, r, flags + [f'dt {dt!r} <= 0: holding'])
+            return self._hold_output(now, rs, flags + [f'dt {dt!r} <= 0: holding'])
         if stale:
             dt = min(dt, cfg.stale_timeout)
             for j, drive in enumerate(self._drives):
                 drive.strain.set_output(sig.last_currents[j])
-        self._rest.learn(r, i_meas, flags)
+        self._rest.learn(rs, cs, flags)
         if self._queue is not None:
             return self._update_tendril(dt, now, flags)
         sensing = cfg.sensing
-        r_cal = r * self._rest.scale          # as the calibrated wire would read
-        eps = (sensing.update(r_cal, i_meas, dt) if sensing is not None
-               else np.full(self._n, np.nan))
+        # as the calibrated wire would read
+        r_cal = [x * k for x, k in zip(rs, self._rest.scale)]
         if sensing is not None:
-            sig.heat = sensing.heat
-        eps = self._rest.passive_strains(eps, r, i_meas, self._spatial_wires)
+            eps = sensing.strains_of(r_cal, cs, dt)
+            sig.heat = sensing.heat.tolist()
+        else:
+            eps = [math.nan] * self._n
+        eps = self._rest.passive_strains(eps, rs, cs, self._spatial_wires)
         # a pair's bending from the measured sample; both its wires' strains follow from it
         self._pair_theta = self._pair_bending.sensed_bending(
-            r_cal, i_meas, sensing.bending_maps if sensing is not None else None)
+            r_cal, cs, sensing.bending_maps if sensing is not None else None)
         eps = self._pair_bending.pair_strains(eps, self._pair_theta)
         a = dt / (cfg.measurement_filter + dt)
-        ok = np.isfinite(eps)
-        sig.filtered = np.where(ok, np.where(np.isfinite(sig.filtered),
-                                             sig.filtered + a * (eps - sig.filtered),
-                                             eps), sig.filtered)
-        sig.unmeasured = np.where(np.isfinite(r), 0.0, sig.unmeasured + dt)
         g = dt / (cfg.thermal_time + dt)
-        i2 = np.where(np.isfinite(i_meas), i_meas * i_meas, sig.i2)
-        sig.i2 = sig.i2 + g * (i2 - sig.i2)
         c = dt / (cfg.branch_filter + dt)
-        sig.r_branch = np.where(np.isfinite(r), np.where(
-            np.isfinite(sig.r_branch), sig.r_branch + c * (r - sig.r_branch), r), np.nan)
-        sig.last_r = r
-        return self._closed_loop(r, i_meas, dt, now, flags, stale)
+        filtered, unmeasured, i2, branch = sig.filtered, sig.unmeasured, sig.i2, sig.r_branch
+        for j, (e, r_j, i_j) in enumerate(zip(eps, rs, cs)):
+            if math.isfinite(e):
+                f = filtered[j]
+                filtered[j] = f + a * (e - f) if math.isfinite(f) else e
+            if math.isfinite(r_j):
+                unmeasured[j] = 0.0
+                b = branch[j]
+                branch[j] = b + c * (r_j - b) if math.isfinite(b) else r_j
+            else:
+                unmeasured[j] += dt
+                branch[j] = math.nan
+            sq = i_j * i_j if math.isfinite(i_j) else i2[j]
+            i2[j] += g * (sq - i2[j])
+        sig.last_r = rs
+        return self._closed_loop(rs, cs, dt, now, flags, stale)
 
-    def _hold_output(self, now: float, r: NDArray, flags: list[str]) -> LoopOutput:
+    def _hold_output(self, now: float, r: list[float], flags: list[str]) -> LoopOutput:
         nan = np.full(self._n, np.nan)
-        state = LoopState(now, nan, r, nan, nan, nan, nan, (WireMode.HOLD,) * self._n,
-                          stale=True, flags=tuple(flags))
-        return LoopOutput(self._sig.last_currents.copy(), self._sensed_strains(), state)
+        state = LoopState(now, nan, np.array(r), nan, nan, nan, nan,
+                          (WireMode.HOLD,) * self._n, stale=True, flags=tuple(flags))
+        return LoopOutput(np.array(self._sig.last_currents), self._sensed_strains(), state)
 
-    def _closed_loop(self, r: NDArray, i_meas: NDArray, dt: float, now: float,
+    def _closed_loop(self, r: list[float], i_meas: list[float], dt: float, now: float,
                      flags: list[str], stale: bool) -> LoopOutput:
         sig = self._sig
         rec = Record.empty(self._n)
@@ -405,71 +416,79 @@ class ControlLoop:
         out = rec.out
         # every wire of a section in use carries at least the sensing current, so that its
         # resistance stays measurable even with pre-heating off
-        for i, plan in enumerate(self._plans):
+        floor = self.config.sensing_current
+        for plan, idx in zip(self._plans, self._wires_of):
             if plan is not None:
-                idx = self._wires_of[i]
-                out[idx] = np.maximum(out[idx], self.config.sensing_current)
-        out = np.clip(out, 0.0, self._max)
+                for j in idx:
+                    out[j] = max(out[j], floor)
+        # into [0, the wire's limit], NaN kept (as numpy.clip)
+        for j, top in enumerate(self._max):
+            x = out[j]
+            if x <= 0.0:
+                x = 0.0
+            out[j] = top if x > top else x
         out = self._relay_limit(out, flags)
         sig.last_currents = out
         for pair in self._pairs:
             pair.observe(out, dt)
-        err = np.where(np.isfinite(rec.sp), rec.meas - rec.sp, np.nan)
-        state = LoopState(now, rec.sp, rec.meas, err, rec.p, rec.i, rec.d,
-                          tuple(rec.modes), stale=stale, flags=tuple(flags),
-                          extra={'sensed_arcs': tuple(arcs)})
-        return LoopOutput(out.copy(), self._sensed_strains(), state)
+        err = [m - s if math.isfinite(s) else math.nan for m, s in zip(rec.meas, rec.sp)]
+        sp, meas, err, p, i, d = np.array([rec.sp, rec.meas, err, rec.p, rec.i, rec.d])
+        state = LoopState(now, sp, meas, err, p, i, d, tuple(rec.modes), stale=stale,
+                          flags=tuple(flags), extra={'sensed_arcs': tuple(arcs)})
+        return LoopOutput(np.array(out), self._sensed_strains(), state)
 
     def _sensed_strains(self) -> NDArray:
         """The self-sensed strains [1] to publish: NaN for a wire without a reading for more
         than ``stale_timeout`` (no sensing current: its section's shape is unknown, not the
         last one sensed)."""
         sig = self._sig
-        return np.where(sig.unmeasured > self.config.stale_timeout, np.nan, sig.filtered)
+        timeout = self.config.stale_timeout
+        return np.array([math.nan if u > timeout else f
+                         for u, f in zip(sig.unmeasured, sig.filtered)])
 
-    def _sensed_arcs(self, eps: NDArray) -> list[Arc | None]:
+    def _sensed_arcs(self, eps: list[float]) -> list[Arc | None]:
         """Section arcs from the self-sensed strains (None for a section with a NaN wire)."""
         arcs: list[Arc | None] = [None] * len(self.section_ids)
         if not self._all_pairs:
             # the pairs' arcs come from their bending below; the others from the strains
-            filled = np.where(np.isfinite(eps), eps, self._prestrain)
+            filled = [e if math.isfinite(e) else p for e, p in zip(eps, self._prestrain)]
             try:
-                arcs = list(arcs_from_strains(self.description, filled))
+                arcs = self._solver(filled)
             except ValueError:
                 pass
-        finite = np.isfinite(eps)
         for i, idx in enumerate(self._wires_of):
-            if not finite[idx].all():
+            if not all(math.isfinite(eps[j]) for j in idx):
                 arcs[i] = None
         # sections with bending maps: from the sample; the others from the strains
-        thetas = (dict(self._pair_theta) if len(self._pair_theta) == len(self._pair_bending.pairs)
+        thetas = (self._pair_theta if len(self._pair_theta) == len(self._pair_bending.pairs)
                   else {**self._pair_bending.bending(eps), **self._pair_theta})
         for i, theta in thetas.items():
-            sec = self.description.sections[i]
-            arcs[i] = Arc(theta / sec.length, 0.0, sec.length) if math.isfinite(theta) else None
+            length = self._lengths[i]
+            arcs[i] = Arc(theta / length, 0.0, length) if math.isfinite(theta) else None
         return arcs
 
-    def _relay_limit(self, out: NDArray, flags: list[str]) -> NDArray:
+    def _relay_limit(self, out: list[float], flags: list[str]) -> list[float]:
         k = self.description.max_channels_on
-        if k >= out.size or np.count_nonzero(out > 0.0) <= k:
+        if k >= len(out) or sum(x > 0.0 for x in out) <= k:
             return out
-        on = np.flatnonzero(out > 0.0)
-        keep = on[np.argsort(out[on])[::-1][:k]]
-        limited = np.zeros_like(out)
-        limited[keep] = out[keep]
+        cur = np.array(out)
+        on = np.flatnonzero(cur > 0.0)
+        keep = on[np.argsort(cur[on])[::-1][:k]]
+        limited = np.zeros_like(cur)
+        limited[keep] = cur[keep]
         flags.append(f'relay limit: {on.size} channels asked, {k} allowed')
-        return limited
+        return limited.tolist()
 
     def _update_tendril(self, dt: float, now: float, flags: list[str]) -> LoopOutput:
         """Feed-forward tick: run the activation queue, one zone at a time."""
         out, modes = self._queue.update(dt, self._sig.last_currents, self._max)
-        out = self._relay_limit(out, flags)
+        out = self._relay_limit(out.tolist(), flags)
         self._sig.last_currents = out
         nan = np.full(self._n, np.nan)
         state = LoopState(now, nan, nan, nan, nan, nan, nan, tuple(modes), flags=tuple(flags),
                           extra={'queue': tuple(self._queue.queue),
                                  'pitch_change': self._queue.pitch.copy()})
-        return LoopOutput(out, self._queue.strains(), state)
+        return LoopOutput(np.array(out), self._queue.strains(), state)
 
     # run-time changes ----------------------------------------------------------------------
     def set_gains(self, kp: float, ti: float, td: float, *, pair: bool = False,
@@ -500,12 +519,11 @@ class ControlLoop:
         limit; a larger value restores the description limits)."""
         if not (math.isfinite(limit) and limit > 0.0):
             raise ControlConfigError(f'current limit must be > 0 A, got {limit!r}')
-        top = np.array([w.max_current for w in self.description.wires])
-        self._max = np.minimum(top, limit)
+        self._max = [min(float(w.max_current), limit) for w in self.description.wires]
         for drive, m in zip(self._drives, self._max):
-            drive.set_max_current(float(m))
+            drive.set_max_current(m)
         for pair in self._pairs:
-            pair.set_output_range(float(self._max.max()))
+            pair.set_output_range(max(self._max))
 
     def set_preheat(self, preheat: PreheatConfig) -> None:
         """New pre-heating numbers (or the switch) for every wire."""

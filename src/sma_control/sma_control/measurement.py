@@ -89,6 +89,13 @@ class MeasurementLimits:
     current_min: NDArray[np.float64]
     current_max: NDArray[np.float64]
 
+    def __post_init__(self) -> None:
+        # (r_min, r_max, i_min, i_max) of every wire as plain floats: check_sample's bands
+        object.__setattr__(self, '_bands', list(zip(
+            *(np.asarray(b, dtype=float).tolist() for b in (
+                self.resistance_min, self.resistance_max, self.current_min,
+                self.current_max)))))
+
     @classmethod
     def from_description(cls, description: Any) -> 'MeasurementLimits':
         """The bands of the module docstring for every wire of ``description``."""
@@ -141,24 +148,17 @@ def check_sample(resistance: ArrayLike, current: ArrayLike, limits: MeasurementL
     if r.shape != (n,) or i.shape != (n,):
         raise ValueError(f'need one resistance and one current per wire ({n}), got shapes '
                          f'{r.shape!r} and {i.shape!r}')
-    r_nan = np.isnan(r)
-    with np.errstate(invalid='ignore'):
-        # NaN fails every comparison, inf fails the band: only NaN is excused, and only here
-        bad_r = ~(r_nan | ((r >= limits.resistance_min) & (r <= limits.resistance_max)))
-        bad_i = np.where(np.isnan(i), ~r_nan,
-                         ~((i >= limits.current_min) & (i <= limits.current_max)))
-    if not (bad_r.any() or bad_i.any()):
-        return ()
     faults = []
-    for j in range(n):
-        if bad_r[j]:
-            faults.append(SampleFault(limits.wire_ids[j], 'resistance', float(r[j]),
-                                      float(limits.resistance_min[j]),
-                                      float(limits.resistance_max[j])))
-        if bad_i[j]:
-            faults.append(SampleFault(limits.wire_ids[j], 'current', float(i[j]),
-                                      float(limits.current_min[j]),
-                                      float(limits.current_max[j])))
+    samples = zip(r.tolist(), i.tolist(), limits._bands)
+    for j, (r_j, i_j, (r_lo, r_hi, i_lo, i_hi)) in enumerate(samples):
+        r_nan = math.isnan(r_j)
+        # NaN fails every comparison, inf fails the band: only NaN is excused, and only here
+        if not (r_nan or r_lo <= r_j <= r_hi):
+            faults.append(SampleFault(limits.wire_ids[j], 'resistance', r_j, r_lo, r_hi))
+        # a NaN current is plausible only with a NaN resistance
+        bad_i = (not r_nan) if math.isnan(i_j) else not (i_lo <= i_j <= i_hi)
+        if bad_i:
+            faults.append(SampleFault(limits.wire_ids[j], 'current', i_j, i_lo, i_hi))
     return tuple(faults)
 
 

@@ -15,7 +15,7 @@ scale that maps a wire of another batch onto its calibration.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,20 +43,24 @@ class RestResistance:
 
     def __init__(self, wire_ids: tuple[str, ...], prestrain: NDArray, config: Any):
         self.wire_ids = tuple(wire_ids)
-        self._prestrain = np.asarray(prestrain, dtype=float)
+        self._prestrain: list[float] = np.asarray(prestrain, dtype=float).tolist()
         self.reset(config)
 
     def reset(self, config: Any) -> None:
-        """Forget every reading; the calibrated rest resistances of ``config`` apply."""
+        """Forget every reading; the calibrated rest resistances of ``config`` apply.
+
+        The per-wire state is plain floats (a list per quantity, in wire order): the loop's
+        samples are a few wires each."""
         self.config = config
         n = len(self.wire_ids)
-        self.rest = self.calibrated()
-        self._rest_count = np.where(np.isfinite(self.rest), REST_SAMPLES, 0.0)
-        self._cold_r = np.zeros(n)           # mean of the first cold readings [Ω]
-        self._cold_count = np.zeros(n)
-        self._cold_wait = np.zeros(n)        # s a driven wire waited for them
+        #: each wire's rest resistance [Ω] (NaN: not known yet)
+        self.rest: list[float] = self.calibrated().tolist()
+        self._rest_count = [float(REST_SAMPLES) if math.isfinite(v) else 0.0 for v in self.rest]
+        self._cold_r = [0.0] * n             # mean of the first cold readings [Ω]
+        self._cold_count = [0.0] * n
+        self._cold_wait = [0.0] * n          # s a driven wire waited for them
         #: calibrated / measured rest resistance of each wire [1]
-        self.scale = np.ones(n)
+        self.scale = [1.0] * n
 
     def calibrated(self) -> NDArray:
         """Each wire's resistance [Ω] straight and cold (at its prestrain), from the calibration.
@@ -75,52 +79,54 @@ class RestResistance:
             if m is None:
                 continue
             try:
-                value = m.resistance(float(self._prestrain[j]), self.config.passive_current)
+                value = m.resistance(self._prestrain[j], self.config.passive_current)
             except (ValueError, ArithmeticError):
                 continue
             if math.isfinite(value) and value > 0.0:
                 rest[j] = value
         return rest
 
-    def learn(self, r: NDArray, i_meas: NDArray, flags: list[str]) -> None:
-        """Take one accepted sample: resistances [Ω] (NaN: unmeasured) and currents [A];
-        a wire found rescaled appends its warning to ``flags``."""
-        if self._rest_count.min() < REST_SAMPLES:
+    def learn(self, r: list[float], i_meas: list[float], flags: list[str]) -> None:
+        """Take one accepted sample: resistances [Ω] (NaN: unmeasured) and currents [A] per
+        wire; a wire found rescaled appends its warning to ``flags``."""
+        if min(self._rest_count, default=REST_SAMPLES) < REST_SAMPLES:
             self._learn_rest(r, i_meas)
-        if self._cold_count.min() < REST_SAMPLES:
+        if min(self._cold_count, default=REST_SAMPLES) < REST_SAMPLES:
             self._learn_scale(r, i_meas, flags)
 
-    def _learn_rest(self, r: NDArray, i_meas: NDArray) -> None:
+    def _learn_rest(self, r: list[float], i_meas: list[float]) -> None:
         """Running mean of each wire's first REST_SAMPLES finite readings taken cold.
 
         One reading carries the ADC's noise (about 0.4 % of R at the sensing current, i.e.
         0.25 % of strain); the mean of REST_SAMPLES brings it below 0.1 % of R, so the strains
         sensed from it do not depend on which sample happened to come first.
         """
-        take = (self._rest_count < REST_SAMPLES) & np.isfinite(r) \
-            & (np.abs(i_meas) <= self.config.passive_current)
-        if not np.any(take):
-            return
-        n = self._rest_count[take] + 1.0
-        prev = np.where(np.isfinite(self.rest[take]), self.rest[take], 0.0)
-        self.rest[take] = prev + (r[take] - prev) / n
-        self._rest_count[take] = n
+        passive = self.config.passive_current
+        count, rest = self._rest_count, self.rest
+        for j, (r_j, i_j) in enumerate(zip(r, i_meas)):
+            if count[j] < REST_SAMPLES and math.isfinite(r_j) and abs(i_j) <= passive:
+                n = count[j] + 1.0
+                prev = rest[j] if math.isfinite(rest[j]) else 0.0
+                rest[j] = prev + (r_j - prev) / n
+                count[j] = n
 
-    def _learn_scale(self, r: NDArray, i_meas: NDArray, flags: list[str]) -> None:
+    def _learn_scale(self, r: list[float], i_meas: list[float], flags: list[str]) -> None:
         """Each wire's resistance scale (``rescale_threshold``) from its first cold readings."""
         threshold = self.config.rescale_threshold
         if threshold <= 0.0:
             return
-        take = (self._cold_count < REST_SAMPLES) & np.isfinite(r) & (r > 0.0) \
-            & (np.abs(i_meas) <= self.config.passive_current)
-        if not np.any(take):
-            return
-        n = self._cold_count[take] + 1.0
-        self._cold_r[take] += (r[take] - self._cold_r[take]) / n
-        self._cold_count[take] = n
-        for j in np.flatnonzero(take & (self._cold_count >= REST_SAMPLES)):
+        passive = self.config.passive_current
+        count, cold = self._cold_count, self._cold_r
+        for j, (r_j, i_j) in enumerate(zip(r, i_meas)):
+            if not (count[j] < REST_SAMPLES and math.isfinite(r_j) and r_j > 0.0
+                    and abs(i_j) <= passive):
+                continue
+            count[j] += 1.0
+            cold[j] += (r_j - cold[j]) / count[j]
+            if count[j] < REST_SAMPLES:
+                continue
             cal = self._scale_reference(j)
-            ratio = float(self._cold_r[j] / cal) if math.isfinite(cal) else 1.0
+            ratio = cold[j] / cal if math.isfinite(cal) else 1.0
             if abs(ratio - 1.0) > threshold:
                 self.scale[j] = 1.0 / ratio
                 flags.append(f'wire {self.wire_ids[j]!r} reads {100.0 * (ratio - 1.0):+.1f} % '
@@ -148,9 +154,10 @@ class RestResistance:
         self._cold_wait[j] += dt
         return self._cold_wait[j] < COLD_WAIT
 
-    def passive_strains(self, eps: NDArray, r: NDArray, i_meas: NDArray, wires: NDArray
-                        ) -> NDArray:
-        """Strain of the cold passive ``wires`` (indices; the spatial sections') from geometry.
+    def passive_strains(self, eps: list[float], r: list[float], i_meas: list[float],
+                        wires: Sequence[int]) -> list[float]:
+        """The strains [1] with those of the cold passive ``wires`` (indices; the spatial
+        sections') from geometry.
 
         A wire at the pre-heat floor stays martensite at a constant temperature, so its
         resistance R = ρ_M L²/V changes with its length only: ε = (1 + ε_pre)·sqrt(R/R_rest)
@@ -159,14 +166,12 @@ class RestResistance:
         current, where the ADC resolves R coarsely.
         """
         cfg = self.config
-        if not cfg.passive_geometry or not wires.size:
+        if not cfg.passive_geometry or not wires:
             return eps
-        j = wires
-        cold = (np.abs(i_meas[j]) <= cfg.passive_current) & np.isfinite(r[j]) \
-            & np.isfinite(self.rest[j])
-        if not np.any(cold):
-            return eps
-        out = eps.copy()
-        jc = j[cold]
-        out[jc] = (1.0 + self._prestrain[jc]) * np.sqrt(r[jc] / self.rest[jc]) - 1.0
+        out = list(eps)
+        for j in wires:
+            rest = self.rest[j]
+            if abs(i_meas[j]) <= cfg.passive_current and math.isfinite(r[j]) \
+                    and math.isfinite(rest):
+                out[j] = (1.0 + self._prestrain[j]) * math.sqrt(r[j] / rest) - 1.0
         return out

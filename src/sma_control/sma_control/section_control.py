@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, NamedTuple
+from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
 from sma_kinematics.arc import Arc
 
@@ -47,40 +46,42 @@ class Plan(NamedTuple):
 
 @dataclass
 class Signals:
-    """The loop's per-wire signals after the present sample (arrays indexed by wire)."""
+    """The loop's per-wire signals after the present sample (plain floats, a list per
+    quantity indexed by wire: a robot has a few wires, a sample is a few floats)."""
 
-    filtered: NDArray        # low-passed controlled strain [1] (NaN: none yet)
-    last_r: NDArray          # measured resistance [Ω]
-    r_branch: NDArray        # low-passed resistance deciding a feed-forward branch [Ω]
-    i2: NDArray              # low-passed measured current squared [A²]
-    unmeasured: NDArray      # s each wire has had no valid reading
-    last_currents: NDArray   # the previous command [A]
-    heat: NDArray            # heat state [W] (steady power of the present temperature; NaN: none)
-    now: float | None = None   # time of the present sample [s]
+    filtered: list[float]        # low-passed controlled strain [1] (NaN: none yet)
+    last_r: list[float]          # measured resistance [Ω]
+    r_branch: list[float]        # low-passed resistance deciding a feed-forward branch [Ω]
+    i2: list[float]              # low-passed measured current squared [A²]
+    unmeasured: list[float]      # s each wire has had no valid reading
+    last_currents: list[float]   # the previous command [A]
+    heat: list[float]            # heat state [W] (the steady power of its temperature; NaN: none)
+    now: float | None = None     # time of the present sample [s]
 
     @classmethod
     def empty(cls, n: int) -> 'Signals':
-        nan = np.full(n, np.nan)
-        return cls(nan.copy(), nan.copy(), nan.copy(), np.zeros(n), np.zeros(n), np.zeros(n),
-                   nan.copy())
+        nan = [math.nan] * n
+        return cls(list(nan), list(nan), list(nan), [0.0] * n, [0.0] * n, [0.0] * n, list(nan))
 
 
 @dataclass
 class Record:
-    """Per-wire setpoint, measurement and P/I/D terms of one tick, and the commands."""
+    """Per-wire setpoint, measurement and P/I/D terms of one tick, and the commands (lists
+    indexed by wire)."""
 
-    out: NDArray
-    modes: list
-    sp: NDArray
-    meas: NDArray
-    p: NDArray
-    i: NDArray
-    d: NDArray
+    out: list[float]
+    modes: list[WireMode]
+    sp: list[float]
+    meas: list[float]
+    p: list[float]
+    i: list[float]
+    d: list[float]
 
     @classmethod
     def empty(cls, n: int) -> 'Record':
-        sp, meas, p, i, d = np.full((5, n), np.nan)
-        return cls(np.zeros(n), [WireMode.IDLE] * n, sp, meas, p, i, d)
+        nan = [math.nan] * n
+        return cls([0.0] * n, [WireMode.IDLE] * n, nan, list(nan), list(nan), list(nan),
+                   list(nan))
 
     def terms(self, j: int, res: Any) -> None:
         """Wire j's P, I and D terms from a PID result (or a record of the same fields)."""
@@ -168,7 +169,8 @@ class SectionControl:
         self.lead.reset()
         self._straight_since = None
 
-    def set_plan(self, old: Plan | None, plan: Plan, last_currents: NDArray) -> None:
+    def set_plan(self, old: Plan | None, plan: Plan, last_currents: Sequence[float]
+                 ) -> None:
         """A new plan replaces ``old``: a new kind continues bumplessly from the currents."""
         if old is None or old.kind != plan.kind:
             self.lead.reset()

@@ -166,8 +166,10 @@ class SelfSensing:
     def reset(self) -> None:
         """Forget branch history (all wires on the heating branch)."""
         n = len(self.wire_ids)
-        self._state = {'r': np.full(n, np.nan), 'rate': np.zeros(n),
-                       'heating': np.ones(n, dtype=bool), 'heat': np.zeros(n)}
+        # per wire, plain floats: the last finite R [Ω], the filtered dR/dt [Ω/s], the branch
+        # and the heat state [W]
+        self._state = {'r': [math.nan] * n, 'rate': [0.0] * n, 'heating': [True] * n,
+                       'heat': [0.0] * n}
 
     @property
     def heat(self) -> NDArray[np.float64]:
@@ -179,36 +181,47 @@ class SelfSensing:
     @property
     def heating(self) -> NDArray[np.bool_]:
         """Branch of every wire (True = heating)."""
-        return self._state['heating'].copy()
+        return np.array(self._state['heating'], dtype=bool)
 
     def update(self, resistance: ArrayLike, current: ArrayLike, dt: float
                ) -> NDArray[np.float64]:
         """Self-sensed strain [1] of every wire; NaN where R is NaN or the wire has no map."""
         r = np.asarray(resistance, dtype=float)
         i = np.asarray(current, dtype=float)
+        return np.array(self.strains_of(r.reshape(-1).tolist(), i.reshape(-1).tolist(), dt)
+                        ).reshape(r.shape)
+
+    def strains_of(self, resistance: list[float], current: list[float], dt: float
+                   ) -> list[float]:
+        """:meth:`update` of one sample on plain floats, one per wire (the control loop's
+        path)."""
         st = self._state
+        last_r, rates, heating, heats = st['r'], st['rate'], st['heating'], st['heat']
         if dt > 0.0:
-            ok = np.isfinite(r) & np.isfinite(st['r'])
-            rate = np.where(ok, (r - st['r']) / dt, 0.0)
             a = dt / (self.filter_time + dt)
-            st['rate'] = np.where(ok, st['rate'] + a * (rate - st['rate']), st['rate'])
-            st['heating'] = np.where(st['rate'] < -self.branch_threshold, True,
-                                     np.where(st['rate'] > self.branch_threshold, False,
-                                              st['heating']))
-            st['r'] = np.where(np.isfinite(r), r, st['r'])
-        out = np.full(r.shape, np.nan)
-        rs, cs, heating = r.tolist(), i.tolist(), st['heating'].tolist()
+            threshold = self.branch_threshold
+            for j, r_j in enumerate(resistance):
+                if math.isfinite(r_j):
+                    if math.isfinite(last_r[j]):
+                        rates[j] += a * ((r_j - last_r[j]) / dt - rates[j])
+                    last_r[j] = r_j
+                if rates[j] < -threshold:
+                    heating[j] = True
+                elif rates[j] > threshold:
+                    heating[j] = False
+        out = [math.nan] * len(resistance)
         for j, m, thermal in self._mapped:
-            i_j = cs[j] if math.isfinite(cs[j]) else 0.0
+            r_j, i_j = resistance[j], current[j]
+            if not math.isfinite(i_j):
+                i_j = 0.0
             if thermal and dt > 0.0:
                 # first-order heat balance (as heat_state): h follows the Joule power with
                 # the wire's time constant; the last finite R stands in while R is unmeasurable
-                r_j = rs[j] if math.isfinite(rs[j]) else st['r'][j]
-                power = i_j * i_j * r_j if math.isfinite(r_j) else 0.0
-                st['heat'][j] += -math.expm1(-dt / m.time_constant) * (power - st['heat'][j])
-            if math.isfinite(rs[j]):
-                heat = float(st['heat'][j]) if thermal else None
-                out[j] = m.value_of(rs[j], i_j, heating[j], heat)
+                r_h = r_j if math.isfinite(r_j) else last_r[j]
+                power = i_j * i_j * r_h if math.isfinite(r_h) else 0.0
+                heats[j] += -math.expm1(-dt / m.time_constant) * (power - heats[j])
+            if math.isfinite(r_j):
+                out[j] = m.value_of(r_j, i_j, heating[j], heats[j] if thermal else None)
         return out
 
     # persistence ---------------------------------------------------------------------------
@@ -266,6 +279,7 @@ class PairBending:
 
         self.description = description
         self.pairs: dict[int, tuple[int, int]] = {}
+        self._ids = tuple(description.wire_ids)
         #: per pair section: bending |κℓ| [rad] and the plus and minus wires' strain tables
         self.tables: dict[int, tuple[NDArray, NDArray, NDArray]] = {}
         self._convex: dict[int, tuple[NDArray, NDArray]] = {}
@@ -313,18 +327,19 @@ class PairBending:
         :meth:`bending`) and read through its (R, I) map -- no branch or command history."""
         if not bending_maps:
             return {}
-        ids = self.description.wire_ids
-        nan = np.full(len(ids), np.nan)
-        return {i: theta for i, theta in self.bending(nan, resistance, current,
-                                                      bending_maps).items()
-                if ids[self.pairs[i][0]] in bending_maps and ids[self.pairs[i][1]] in bending_maps}
+        r = _floats(resistance)
+        c = [abs(x) for x in _floats(current)]
+        ids = self._ids
+        return {i: self._read(plus, minus, r, c, bending_maps)
+                for i, (plus, minus) in self.pairs.items()
+                if ids[plus] in bending_maps and ids[minus] in bending_maps}
 
-    def pair_strains(self, strains: ArrayLike, bending: Mapping[int, float]
-                     ) -> NDArray[np.float64]:
-        """The strains with both wires of every pair section in ``bending`` (section index →
-        central angle [rad], e.g. :meth:`sensed_bending`) replaced by that bending's geometry,
-        so that they are consistent with it; NaN angles keep the per-wire strains."""
-        out = np.array(strains, dtype=float)
+    def pair_strains(self, strains: ArrayLike, bending: Mapping[int, float]) -> list[float]:
+        """The strains (as plain floats) with both wires of every pair section in ``bending``
+        (section index → central angle [rad], e.g. :meth:`sensed_bending`) replaced by that
+        bending's geometry, so that they are consistent with it; NaN angles keep the per-wire
+        strains."""
+        out = _floats(strains)
         for i, theta in bending.items():
             if math.isfinite(theta):
                 plus, minus = self.pairs[i]
@@ -342,28 +357,15 @@ class PairBending:
         without maps the strains are used as described in the class docstring.
         """
         eps = np.asarray(strains, dtype=float)
-        ids = self.description.wire_ids
+        ids = self._ids
         out = {}
         measured = bending_maps and resistance is not None and current is not None
         if measured:
-            r = np.asarray(resistance, dtype=float).tolist()
-            c = np.abs(np.asarray(current, dtype=float)).tolist()
+            r = _floats(resistance)
+            c = [abs(x) for x in _floats(current)]
         for i, (plus, minus) in self.pairs.items():
             if measured and ids[plus] in bending_maps and ids[minus] in bending_maps:
-                read = [bending_maps[ids[k]].value_of(r[k], c[k])
-                        if math.isfinite(r[k]) else math.nan for k in (plus, minus)]
-                if c[plus] > 1.5 * c[minus]:
-                    theta, sign = read[0], 1.0
-                elif c[minus] > 1.5 * c[plus]:
-                    theta, sign = read[1], -1.0
-                elif not (math.isfinite(read[0]) or math.isfinite(read[1])):
-                    theta, sign = math.nan, 1.0
-                else:
-                    # neither pulls (both at the floor, relaxing): the wire on the concave side
-                    # is the shorter one for its map, i.e. the one reading the larger bending
-                    # (the measured sample decides, not the per-wire strain maps' noise)
-                    theta, sign = ((read[0], 1.0) if not read[1] > read[0] else (read[1], -1.0))
-                out[i] = sign * max(theta, 0.0) if math.isfinite(theta) else math.nan
+                out[i] = self._read(plus, minus, r, c, bending_maps)
                 continue
             thetas, e_plus, e_minus = self.tables[i]
             a, b = eps[plus], eps[minus]
@@ -374,3 +376,32 @@ class PairBending:
             else:
                 out[i] = -float(np.interp(b, e_minus[::-1], thetas[::-1]))
         return out
+
+    def _read(self, plus: int, minus: int, r: list[float], c: list[float],
+              bending_maps: Mapping[str, WireMap]) -> float:
+        """Signed κℓ [rad] of a pair from its wires' bending maps at the measured R [Ω] and
+        |I| [A] (see :meth:`bending`); NaN if unknown."""
+        ids = self._ids
+        r_plus, r_minus, c_plus, c_minus = r[plus], r[minus], c[plus], c[minus]
+        read_plus = (bending_maps[ids[plus]].value_of(r_plus, c_plus)
+                     if math.isfinite(r_plus) else math.nan)
+        read_minus = (bending_maps[ids[minus]].value_of(r_minus, c_minus)
+                      if math.isfinite(r_minus) else math.nan)
+        if c_plus > 1.5 * c_minus:
+            theta, sign = read_plus, 1.0
+        elif c_minus > 1.5 * c_plus:
+            theta, sign = read_minus, -1.0
+        elif not (math.isfinite(read_plus) or math.isfinite(read_minus)):
+            theta, sign = math.nan, 1.0
+        else:
+            # neither pulls (both at the floor, relaxing): the wire on the concave side is the
+            # shorter one for its map, i.e. the one reading the larger bending (the measured
+            # sample decides, not the per-wire strain maps' noise)
+            theta, sign = ((read_plus, 1.0) if not read_minus > read_plus
+                           else (read_minus, -1.0))
+        return sign * max(theta, 0.0) if math.isfinite(theta) else math.nan
+
+
+def _floats(values: ArrayLike) -> list[float]:
+    """A sample as a new list of plain floats."""
+    return list(values) if isinstance(values, list) else np.asarray(values, dtype=float).tolist()

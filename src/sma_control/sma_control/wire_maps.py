@@ -57,12 +57,29 @@ def hat_weights(x: NDArray[np.float64], knots: NDArray[np.float64]) -> NDArray[n
     return w
 
 
-def _segment(knots: list[float], x: float) -> tuple[int, float]:
-    """Interval index and fraction of ``x`` on increasing ``knots`` (clamped), as
-    :func:`hat_weights` for one point."""
-    x = min(max(x, knots[0]), knots[-1])
-    j = min(max(bisect_right(knots, x) - 1, 0), len(knots) - 2)
-    return j, (x - knots[j]) / (knots[j + 1] - knots[j])
+class _Knots:
+    """Increasing knots as plain floats with their steps: the one-point lookups of the control
+    loop's path (:meth:`segment`)."""
+
+    __slots__ = ('knots', 'steps', 'lo', 'hi', 'last')
+
+    def __init__(self, knots: tuple[float, ...]) -> None:
+        self.knots = [float(k) for k in knots]
+        self.steps = [b - a for a, b in zip(self.knots, self.knots[1:])]
+        self.lo, self.hi = self.knots[0], self.knots[-1]
+        self.last = len(self.knots) - 2
+
+    def segment(self, x: float) -> tuple[int, float]:
+        """Interval index and fraction of ``x`` (not NaN; clamped to the knots), as
+        :func:`hat_weights` for one point."""
+        if x < self.lo:
+            x = self.lo
+        elif x > self.hi:
+            x = self.hi
+        j = bisect_right(self.knots, x) - 1
+        if j > self.last:
+            j = self.last
+        return j, (x - self.knots[j]) / self.steps[j]
 
 
 def interp_scalar(x: float, xs: list[float], ys: list[float]) -> float:
@@ -373,7 +390,7 @@ class TableMap(WireMap):
         coef = list(self.coefficients)
         n_i = len(self.i_knots)
         # plain-float knots and rows of the one-sample path (a cache, not a field)
-        object.__setattr__(self, '_grid', (list(self.r_knots), list(self.i_knots),
+        object.__setattr__(self, '_grid', (_Knots(self.r_knots), _Knots(self.i_knots),
                                            [coef[k * n_i:(k + 1) * n_i]
                                             for k in range(len(self.r_knots))]))
 
@@ -394,8 +411,8 @@ class TableMap(WireMap):
         if math.isnan(x) or math.isnan(i):
             return math.nan
         r_knots, i_knots, table = self._grid
-        jr, fr = _segment(r_knots, x)
-        ji, fi = _segment(i_knots, i)
+        jr, fr = r_knots.segment(x)
+        ji, fi = i_knots.segment(i)
         row0, row1 = table[jr], table[jr + 1]
         value = ((1.0 - fr) * ((1.0 - fi) * row0[ji] + fi * row0[ji + 1])
                  + fr * ((1.0 - fi) * row1[ji] + fi * row1[ji + 1]))
@@ -432,7 +449,7 @@ class ThermalMap(WireMap):
                                    f'{self.prestrain!r}, {self.time_constant!r}, '
                                    f'{self.r_ref!r}')
         super().__post_init__()
-        object.__setattr__(self, '_table', (list(self.heat_knots), list(self.coefficients)))
+        object.__setattr__(self, '_table', (_Knots(self.heat_knots), list(self.coefficients)))
 
     def n_coefficients(self) -> int:
         return len(self.heat_knots)
@@ -450,7 +467,7 @@ class ThermalMap(WireMap):
         if math.isnan(h) or math.isnan(resistance):
             return math.nan
         heat_knots, rises = self._table
-        j, f = _segment(heat_knots, h)
+        j, f = heat_knots.segment(h)
         rise = (1.0 - f) * rises[j] + f * rises[j + 1]
         ratio = resistance / (self.r_ref * (1.0 + rise))
         return (1.0 + self.prestrain) * math.sqrt(ratio) - 1.0 if ratio >= 0.0 else math.nan
