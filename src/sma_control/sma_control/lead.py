@@ -49,7 +49,7 @@ class SetpointLead:
         self._values: NDArray | None = None
         self._stamp = math.nan
         self._interval = math.nan
-        self._rates: NDArray | None = None
+        self._rates: list[float] | None = None      # per component [units/s]
 
     def update(self, values: Sequence[float] | NDArray, stamp: float) -> None:
         """A new setpoint ``values`` at time ``stamp`` [s].
@@ -62,21 +62,22 @@ class SetpointLead:
         if self.lead <= 0.0 or prev is None or prev.shape != v.shape \
                 or not (math.isfinite(stamp) and math.isfinite(self._stamp)):
             self._values, self._stamp, self._interval = v, stamp, math.nan
-            self._rates = np.zeros_like(v)
+            self._rates = [0.0] * v.size
             return
         interval = stamp - self._stamp
         if not interval > 0.0:
             self._values = v
             return
         raw = (v - prev) / interval
-        rates = self._rates if self._rates is not None else np.zeros_like(v)
+        rates = np.array(self._rates)
         if np.any(np.abs(raw) > self.max_rate):
             rates = np.zeros_like(v)
         else:
             rates = rates + interval / (self.filter_time + interval) * (raw - rates)
-        self._values, self._stamp, self._interval, self._rates = v, stamp, interval, rates
+        self._values, self._stamp, self._interval = v, stamp, interval
+        self._rates = rates.tolist()
 
-    def rates(self, now: float) -> NDArray | None:
+    def rates(self, now: float) -> list[float] | None:
         """The target's rate [units/s] at time ``now`` [s]; None when there is no lead (off,
         fewer than two setpoints, or lapsed)."""
         if self.lead <= 0.0 or self._rates is None or not math.isfinite(self._interval) \
@@ -84,7 +85,7 @@ class SetpointLead:
             return None
         return self._rates
 
-    def offset(self, now: float) -> NDArray | None:
+    def offset(self, now: float) -> list[float] | None:
         """``lead`` × the rate at ``now`` [units]; None when there is no lead."""
         rates = self.rates(now)
-        return None if rates is None else self.lead * rates
+        return None if rates is None else [self.lead * r for r in rates]

@@ -367,7 +367,7 @@ class ControlLoop:
         r_cal = [x * k for x, k in zip(rs, self._rest.scale)]
         if sensing is not None:
             eps = sensing.strains_of(r_cal, cs, dt)
-            sig.heat = sensing.heat.tolist()
+            sig.heat = sensing.heat_of()
         else:
             eps = [math.nan] * self._n
         eps = self._rest.passive_strains(eps, rs, cs, self._spatial_wires)
@@ -432,7 +432,8 @@ class ControlLoop:
         for pair in self._pairs:
             pair.observe(out, dt)
         err = [m - s if math.isfinite(s) else math.nan for m, s in zip(rec.meas, rec.sp)]
-        sp, meas, err, p, i, d = np.array([rec.sp, rec.meas, err, rec.p, rec.i, rec.d])
+        sp, meas, err, p, i, d = np.array(rec.sp + rec.meas + err + rec.p + rec.i + rec.d
+                                          ).reshape(6, self._n)
         state = LoopState(now, sp, meas, err, p, i, d, tuple(rec.modes), stale=stale,
                           flags=tuple(flags), extra={'sensed_arcs': tuple(arcs)})
         return LoopOutput(np.array(out), self._sensed_strains(), state)
@@ -456,9 +457,12 @@ class ControlLoop:
                 arcs = self._solver(filled)
             except ValueError:
                 pass
+        finite = [math.isfinite(e) for e in eps]
         for i, idx in enumerate(self._wires_of):
-            if not all(math.isfinite(eps[j]) for j in idx):
-                arcs[i] = None
+            for j in idx:
+                if not finite[j]:
+                    arcs[i] = None
+                    break
         # sections with bending maps: from the sample; the others from the strains
         thetas = (self._pair_theta if len(self._pair_theta) == len(self._pair_bending.pairs)
                   else {**self._pair_bending.bending(eps), **self._pair_theta})

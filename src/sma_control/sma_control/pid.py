@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -143,6 +144,14 @@ class PidConfig:
                       f'must be one of {[a.value for a in AntiWindup]}') from None
         if not math.isnan(self.tracking_time) and not self.tracking_time > 0.0:
             raise bad('tracking_time', self.tracking_time, 'must be > 0 s (NaN = automatic)')
+        # what every update derives from the config alone, once (the config is immutable)
+        sign = -1.0 if self.reverse_acting else 1.0
+        object.__setattr__(self, '_derived', _Derived(
+            sign, self.kp * sign, _integrates(self), self.td > 0.0,
+            self.td > 0.0 and math.isfinite(self.derivative_filter),
+            self.td / self.derivative_filter, self.kp * self.td,
+            self.anti_windup is AntiWindup.CONDITIONAL,
+            self.anti_windup is AntiWindup.BACK_CALCULATION, self.effective_tracking_time))
 
     @classmethod
     def from_coefficients(cls, coefficients: DiscreteCoefficients, **kwargs: object
@@ -259,11 +268,12 @@ class Pid:
         if not (0.0 < dt < math.inf and math.isfinite(measurement)
                 and math.isfinite(setpoint) and math.isfinite(feedforward)):
             return self._held(feedforward)
-        sign = -1.0 if cfg.reverse_acting else 1.0
+        k = cfg._derived
+        sign = k.sign
         error = sign * (setpoint - measurement)
-        p = cfg.kp * sign * (cfg.setpoint_weight * setpoint - measurement)   # _proportional
+        p = k.kp_sign * (cfg.setpoint_weight * setpoint - measurement)   # _proportional
         signal = -sign * measurement if cfg.derivative_on_measurement else error
-        integrates = cfg.kp != 0.0 and cfg.ti != math.inf                    # _integrates
+        integrates = k.integrates
         integral = self._integral if integrates else 0.0
         if not self._started:
             prev = filtered = signal
@@ -273,12 +283,11 @@ class Pid:
                                cfg.integral_max)
         else:
             prev = self._filtered
-            if cfg.td > 0.0 and math.isfinite(cfg.derivative_filter):
-                tf = cfg.td / cfg.derivative_filter
-                filtered = prev + dt / (tf + dt) * (signal - prev)
+            if k.filtered:
+                filtered = prev + dt / (k.filter_time + dt) * (signal - prev)
             else:
                 filtered = signal
-        d = cfg.kp * cfg.td * (filtered - prev) / dt if cfg.td > 0.0 else 0.0
+        d = k.kp_td * (filtered - prev) / dt if k.derivative else 0.0
         lo, hi = cfg.output_min, cfg.output_max
         rest = p + d + feedforward
         if integrates:
@@ -286,17 +295,17 @@ class Pid:
             if abs(error) < cfg.integral_deadband:
                 increment = 0.0
             candidate = integral + increment
-            if cfg.anti_windup is AntiWindup.CONDITIONAL:
+            if k.conditional:
                 # integrate up to the limit, never beyond it
                 if increment > 0.0 and rest + candidate > hi:
                     candidate = max(integral, hi - rest)
                 elif increment < 0.0 and rest + candidate < lo:
                     candidate = min(integral, lo - rest)
-            elif cfg.anti_windup is AntiWindup.BACK_CALCULATION:
+            elif k.back_calculation:
                 unsat = rest + candidate
                 sat = min(max(unsat, lo), hi)
                 if sat != unsat:
-                    tt = cfg.effective_tracking_time
+                    tt = k.tracking_time
                     candidate += dt / (tt + dt) * (sat - unsat)
             integral = min(max(candidate, cfg.integral_min), cfg.integral_max)
         unsat = rest + integral
@@ -316,6 +325,21 @@ class Pid:
         """The refused update: last output, state untouched."""
         return PidOutput(self._last_output, math.nan, self._integral, math.nan, feedforward,
                          False, True)
+
+
+class _Derived(NamedTuple):
+    """The constants :meth:`Pid.update` derives from a :class:`PidConfig`."""
+
+    sign: float              # -1 reverse acting, else +1
+    kp_sign: float           # Kp·sign
+    integrates: bool         # _integrates
+    derivative: bool         # Td > 0
+    filtered: bool           # ... with a finite derivative filter N
+    filter_time: float       # Td/N [s]
+    kp_td: float             # Kp·Td
+    conditional: bool        # anti-windup kinds
+    back_calculation: bool
+    tracking_time: float     # effective_tracking_time [s]
 
 
 def _integrates(config: PidConfig) -> bool:

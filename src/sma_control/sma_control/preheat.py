@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, Mapping
 
 from .errors import ControlConfigError
@@ -67,7 +68,7 @@ class PreheatConfig:
                 raise ControlConfigError(
                     f'preheat.{name} must be a number in [{low}, {high}], got {value!r}')
 
-    @property
+    @cached_property
     def floor(self) -> float:
         """The floor current [A] (0 when disabled)."""
         return self.floor_fraction * self.reference_current if self.enabled else 0.0

@@ -238,8 +238,11 @@ class SectionControl:
         """Share [0, 1] of the pulling wires' range left while a passive wire's sensed
         strain is within ``strain_margin`` of its limit (flagged)."""
         cfg = self.config
-        worst = max((sig.filtered[j] for j in passive if math.isfinite(sig.filtered[j])),
-                    default=math.nan)
+        worst = math.nan          # the most stretched passive wire's strain
+        for j in passive:
+            e = sig.filtered[j]
+            if math.isfinite(e) and not e <= worst:
+                worst = e
         factor = passive_limit_factor(worst, cfg.passive_limit, cfg.strain_margin)
         if factor < 1.0:
             flags.append(f'section {self.section_id!r}: passive wire at strain '

@@ -155,9 +155,6 @@ class SelfSensing:
         if unknown:
             raise CalibrationError(f'calibration names unknown wires {sorted(unknown)!r}; '
                                    f'robot wires: {list(self.wire_ids)!r}')
-        # the wires whose map keeps a heat state (fixed with the maps: not per sample)
-        self._thermal = np.array([isinstance(self.maps.get(w), ThermalMap)
-                                  for w in self.wire_ids], dtype=bool)
         #: (index, map, keeps a heat state) of every wire with a map, in wire order
         self._mapped = tuple((j, self.maps[w], isinstance(self.maps[w], ThermalMap))
                              for j, w in enumerate(self.wire_ids) if w in self.maps)
@@ -167,16 +164,24 @@ class SelfSensing:
         """Forget branch history (all wires on the heating branch)."""
         n = len(self.wire_ids)
         # per wire, plain floats: the last finite R [Ω], the filtered dR/dt [Ω/s], the branch
-        # and the heat state [W]
+        # and the heat state [W] (NaN: a map without one)
+        heat = [math.nan] * n
+        for j, _, thermal in self._mapped:
+            if thermal:
+                heat[j] = 0.0
         self._state = {'r': [math.nan] * n, 'rate': [0.0] * n, 'heating': [True] * n,
-                       'heat': [0.0] * n}
+                       'heat': heat}
 
     @property
     def heat(self) -> NDArray[np.float64]:
         """Heat state [W] of every wire with a ``thermal`` map (its Joule power I²R low-passed
         with its time constant: the steady power of its present temperature); NaN for the
         others."""
-        return np.where(self._thermal, self._state['heat'], np.nan)
+        return np.array(self._state['heat'])
+
+    def heat_of(self) -> list[float]:
+        """:attr:`heat` as plain floats (the control loop's path)."""
+        return list(self._state['heat'])
 
     @property
     def heating(self) -> NDArray[np.bool_]:

@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
 from sma_kinematics.arc import Arc
 
 from .section_control import Plan, Record, SectionControl, Signals
@@ -49,12 +47,13 @@ class SpatialSection(SectionControl):
         factor = self.limit_factor([j for j in self.wires if j not in pulling], sig, flags)
         ahead = self.lead.offset(sig.now)
         r = sig.last_r
+        r_targets = plan.r_targets or {}
         for k, (j, d) in enumerate(zip(self.wires, self.drives)):
             target = plan.targets[j]
             if ahead is not None:
-                target += float(np.clip(ahead[k], -cfg.lead_limit, cfg.lead_limit))
+                target += _clip(ahead[k], -cfg.lead_limit, cfg.lead_limit)
             y = sig.filtered[j]
-            rec.sp[j] = (plan.r_targets or {}).get(j, math.nan)
+            rec.sp[j] = r_targets.get(j, math.nan)
             rec.meas[j] = r[j]
             if not math.isfinite(y):
                 if sig.unmeasured[j] > cfg.stale_timeout:
@@ -92,3 +91,11 @@ class SpatialSection(SectionControl):
             rec.terms(j, res)
             rec.out[j], rec.modes[j] = cur, mode
         self._pulling = pulling
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``numpy.clip`` of one float (NaN kept), without the array round trip."""
+    if x != x:
+        return x
+    x = x if x > lo else lo
+    return x if x < hi else hi

@@ -74,12 +74,12 @@ class WireDrive:
 
     def drive(self, u: float, active: bool, dt: float) -> tuple[float, WireMode]:
         """Current [A] and mode for PID output ``u`` [A above the onset] via pre-heating."""
-        target = min(max(self.onset + u, self.floor), self.max_current)
-        return self.pre.update(active, target, dt, in_use=True)
+        target = min(max(self.onset + u, self.pre.config.floor), self.max_current)
+        return self.pre.update(active, target, dt)
 
     def idle(self, dt: float) -> tuple[float, WireMode]:
         """A wire in use that does not pull: the pre-heat floor."""
-        return self.pre.update(False, 0.0, dt, in_use=True)
+        return self.pre.update(False, 0.0, dt)
 
     def hold(self) -> tuple[float, WireMode]:
         """Safe hold without a usable reading: the floor current, PIDs restarted from it."""

@@ -302,8 +302,9 @@ class LinearMap(WireMap):
         if math.isnan(x):
             return math.nan
         c0, c1 = self.coefficients
+        value = c0 + c1 * x
         lo, hi = self.strain_range
-        return min(max(c0 + c1 * x, lo), hi)
+        return lo if value < lo else hi if value > hi else value     # min(max(v, lo), hi)
 
 
 @dataclass(frozen=True)
@@ -417,7 +418,7 @@ class TableMap(WireMap):
         value = ((1.0 - fr) * ((1.0 - fi) * row0[ji] + fi * row0[ji + 1])
                  + fr * ((1.0 - fi) * row1[ji] + fi * row1[ji + 1]))
         lo, hi = self.strain_range
-        return min(max(value, lo), hi)
+        return lo if value < lo else hi if value > hi else value     # min(max(v, lo), hi)
 
     def _extra_dict(self) -> dict[str, Any]:
         return {'r_knots': [float(v) for v in self.r_knots],

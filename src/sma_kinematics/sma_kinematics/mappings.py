@@ -293,6 +293,7 @@ class StrainSolver:
         self.free_length = None if free_length is None else bool(free_length)
         g = wire_geometry(description)
         self._geometry = g
+        self._unstrained = 1.0 + g.prestrain              # L(straight) / austenite length
         self._straight: NDArray | None = None             # strains of the straight robot
         n_w = len(description.wires)
         self._n_wires = n_w
@@ -382,7 +383,9 @@ class StrainSolver:
             return list(map(Arc._make, self._solve(eps).tolist()))
         # no ideally guided section: every section is a root (or a failure), solved on plain
         # floats without the batch bookkeeping of _solve (the control loop's path)
-        self._check(eps)
+        values = eps.tolist()
+        if not (all(map(math.isfinite, values)) and min(values, default=0.0) > -1.0):
+            self._check(eps)                              # raises
         targets = self._targets(eps)
         q = (targets @ self._pinv_t).tolist()
         arcs = []
@@ -462,8 +465,7 @@ class StrainSolver:
 
     def _targets(self, eps: NDArray) -> NDArray:
         """Path lengths [m] the strains give (module docstring)."""
-        g = self._geometry
-        return g.straight_length * (1.0 + eps) / (1.0 + g.prestrain)
+        return self._geometry.straight_length * (1.0 + eps) / self._unstrained
 
     def _solve(self, eps: NDArray) -> NDArray:
         self._check(eps)
