@@ -2,12 +2,18 @@
 
 Prints figures, asserts nothing. Run from the workspace shell::
 
-    python benchmarks/bench_control.py [--calls 2000] [--duration 60] [--no-accuracy]
+    python benchmarks/bench_control.py [--calls 2000] [--steps 2000] [--duration 60]
+        [--no-accuracy]
 
 1. ``loop.update`` cost [µs per call] for each shipped robot with its shipped control block
    and calibration, an active setpoint and plausible wire states (closed loop: every section
    bent; tendril: a Table I trial running).
-2. The self-sensing accuracy table: the calibrated map kinds and the fish paper's linear map
+2. The same in closed loop with the simulator in-process (``sma_sim_hw.robot_sim``):
+   fish_3segment with s1 at β = 10° and s2, s3 straight (the setpoint of
+   ``bench_closed_loop.py --robot fish_3segment``), stepped at 200 Hz, 500 Hz and 1 kHz:
+   ``loop.update`` median / p99 [µs] and the share of one core it takes at that rate. The
+   driver and controller processes and their middleware are ``bench_closed_loop.py``'s.
+3. The self-sensing accuracy table: the calibrated map kinds and the fish paper's linear map
    R = −0.0245·β + 12.5 against the simulator's truth on an independent random sequence
    (``sma_control.calibration.calibrate``): strain and bending RMS / max errors, and the
    strain RMS of the taut wires only (a slack wire reads its own length, not the path's).
@@ -25,6 +31,9 @@ from sma_control.calibration import calibrate, preheat_floor
 from sma_control.feedforward import preset_times
 from sma_control.loop import ControlLoop
 from sma_kinematics.robot_description import load_robot
+from sma_sim_hw.robot_sim import RobotSim
+
+FISH_BETA = math.radians(10.0)    # rad, s1's setpoint in the closed-loop figure
 
 
 def update_cost(robot: str, calls: int) -> float:
@@ -50,9 +59,32 @@ def update_cost(robot: str, calls: int) -> float:
     return float(np.median(times) * 1e6), float(np.percentile(times, 99) * 1e6)
 
 
+def closed_loop_cost(rate: float, steps: int) -> tuple[float, float]:
+    """Median and p99 cost [µs] of ControlLoop.update for fish_3segment in closed loop with
+    the simulator at ``rate`` [Hz] over ``steps`` samples (s1 at β = 10°, s2 and s3 straight)."""
+    d = load_robot('fish_3segment')
+    loop = ControlLoop(d)
+    sim = RobotSim(d, seed=0)
+    for s in d.sections:
+        beta = FISH_BETA if s.id == 's1' else 0.0
+        loop.set_section_setpoint(s.id, 2.0 * beta / s.length)
+    dt = 1.0 / rate
+    times = np.empty(steps)
+    for k in range(steps):
+        m = sim.measure()
+        r, i = np.array(m.resistance, dtype=float), np.array(m.current, dtype=float)
+        t0 = time.perf_counter()
+        out = loop.update(r, i, dt, dt * (k + 1))
+        times[k] = time.perf_counter() - t0
+        sim.step(out.currents, dt)
+    return float(np.median(times) * 1e6), float(np.percentile(times, 99) * 1e6)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--calls', type=int, default=2000)
+    ap.add_argument('--steps', type=int, default=2000,
+                    help='closed-loop samples per rate (0: skip)')
     ap.add_argument('--duration', type=float, default=60.0, help='calibration run [s]')
     ap.add_argument('--no-accuracy', action='store_true')
     args = ap.parse_args()
@@ -60,6 +92,12 @@ def main() -> None:
     for robot in ('goergen_3wire', 'fish_3segment', 'atbr_tendril'):
         med, p99 = update_cost(robot, args.calls)
         print(f'  {robot:15s} {med:8.1f} / {p99:8.1f}')
+    if args.steps > 0:
+        print('closed loop with the simulator in-process, fish_3segment s1 at 10 deg '
+              '(median / p99, µs; share of one core):')
+        for rate in (200.0, 500.0, 1000.0):
+            med, p99 = closed_loop_cost(rate, args.steps)
+            print(f'  {rate:6.0f} Hz {med:8.1f} / {p99:8.1f}   {med * rate * 1e-4:5.1f} %')
     if args.no_accuracy:
         return
     for robot in ('fish_3segment', 'goergen_3wire'):
