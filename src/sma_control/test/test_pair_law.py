@@ -100,11 +100,12 @@ def test_a_link_delay_is_recognised_and_the_state_stays_ahead_of_it(delay):
         lw_.start((0.0, 0.0), (R, R))
     rng = np.random.default_rng(2)
     sent: list[tuple[float, float]] = [(0.0, 0.0)] * (delay + 1)
-    for k in range(600):
+    for k in range(700):
         lw.measure(sent[-1 - delay], 0.005)
         if k > 200:
             assert lw.lag == delay
-            assert lw.state[0] == pytest.approx(ref.state[0], rel=1e-9)
+        if k > 400:      # the correction of the first, unrecognised samples has decayed
+            assert lw.state[0] == pytest.approx(ref.state[0], rel=1e-6)
         cmd = (float(rng.uniform(0.05, 0.5)) if k % 20 == 0 else sent[-1][0], 0.05)
         sent.append(cmd)
         lw.observe(cmd, 0.005)
@@ -288,7 +289,7 @@ def test_observer_margins_against_the_closed_form():
         pm, gm = observer_margins(tau, tr, delay, delay)
         assert pm == pytest.approx(180.0 - math.degrees(math.atan(wc * tau)), abs=0.05)
         assert gm == math.inf
-        pm, gm = observer_margins(tau, tr, delay, 0.0)
+        pm, gm = observer_margins(tau, tr, delay, 0.0, correction_time=0.0)
         assert pm == pytest.approx(180.0 - math.degrees(math.atan(wc * tau) + wc * delay),
                                    abs=0.05)
         w180 = brentq(lambda w: math.atan(w * tau) + w * delay - math.pi, 1e-3, 1e4)
