@@ -386,25 +386,29 @@ class PairBending:
               bending_maps: Mapping[str, WireMap]) -> float:
         """Signed κℓ [rad] of a pair from its wires' bending maps at the measured R [Ω] and
         |I| [A] (see :meth:`bending`); NaN if unknown."""
-        ids = self._ids
-        r_plus, r_minus, c_plus, c_minus = r[plus], r[minus], c[plus], c[minus]
-        read_plus = (bending_maps[ids[plus]].value_of(r_plus, c_plus)
-                     if math.isfinite(r_plus) else math.nan)
-        read_minus = (bending_maps[ids[minus]].value_of(r_minus, c_minus)
-                      if math.isfinite(r_minus) else math.nan)
+        c_plus, c_minus = c[plus], c[minus]
         if c_plus > 1.5 * c_minus:
-            theta, sign = read_plus, 1.0
+            theta, sign = self._map_reading(plus, r, c, bending_maps), 1.0
         elif c_minus > 1.5 * c_plus:
-            theta, sign = read_minus, -1.0
-        elif not (math.isfinite(read_plus) or math.isfinite(read_minus)):
-            theta, sign = math.nan, 1.0
+            theta, sign = self._map_reading(minus, r, c, bending_maps), -1.0
         else:
-            # neither pulls (both at the floor, relaxing): the wire on the concave side is the
-            # shorter one for its map, i.e. the one reading the larger bending (the measured
-            # sample decides, not the per-wire strain maps' noise)
-            theta, sign = ((read_plus, 1.0) if not read_minus > read_plus
-                           else (read_minus, -1.0))
+            read_plus = self._map_reading(plus, r, c, bending_maps)
+            read_minus = self._map_reading(minus, r, c, bending_maps)
+            if not (math.isfinite(read_plus) or math.isfinite(read_minus)):
+                theta, sign = math.nan, 1.0
+            else:
+                # neither pulls (both at the floor, relaxing): the wire on the concave side is
+                # the shorter one for its map, i.e. the one reading the larger bending (the
+                # measured sample decides, not the per-wire strain maps' noise)
+                theta, sign = ((read_plus, 1.0) if not read_minus > read_plus
+                               else (read_minus, -1.0))
         return sign * max(theta, 0.0) if math.isfinite(theta) else math.nan
+
+    def _map_reading(self, j: int, r: list[float], c: list[float],
+                     bending_maps: Mapping[str, WireMap]) -> float:
+        """|κℓ| [rad] wire j's bending map reads at its R [Ω] and |I| [A] (NaN: R unknown)."""
+        r_j = r[j]
+        return bending_maps[self._ids[j]].value_of(r_j, c[j]) if math.isfinite(r_j) else math.nan
 
 
 def _floats(values: ArrayLike) -> list[float]:
