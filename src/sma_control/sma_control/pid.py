@@ -303,15 +303,16 @@ class Pid:
                     candidate = min(integral, lo - rest)
             elif k.back_calculation:
                 unsat = rest + candidate
-                sat = min(max(unsat, lo), hi)
+                sat = lo if unsat < lo else hi if unsat > hi else unsat    # min(max(., lo), hi)
                 if sat != unsat:
                     tt = k.tracking_time
                     candidate += dt / (tt + dt) * (sat - unsat)
-            integral = min(max(candidate, cfg.integral_min), cfg.integral_max)
+            i_lo, i_hi = cfg.integral_min, cfg.integral_max
+            integral = i_lo if candidate < i_lo else i_hi if candidate > i_hi else candidate
         unsat = rest + integral
         if not (math.isfinite(unsat) and math.isfinite(integral) and math.isfinite(filtered)):
             return self._held(feedforward)      # overflow: keep the last good state
-        out = float(min(max(unsat, lo), hi))
+        out = float(lo if unsat < lo else hi if unsat > hi else unsat)
         self._integral = integral
         self._filtered = filtered
         self._started = True

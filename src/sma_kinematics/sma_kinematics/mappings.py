@@ -341,6 +341,10 @@ class StrainSolver:
         for rows, idx, pinv in blocks:
             stacked[rows, idx] = pinv
         self._pinv_t = np.ascontiguousarray(stacked.T)    # (n_wires, rows): L @ P^T
+        # the one-vector path's plain floats: the rows of P, and per wire its straight length
+        # [m] and 1 + prestrain (the factors of its path length)
+        self._rows = stacked.tolist()
+        self._scales = list(zip(g.straight_length.tolist(), self._unstrained.tolist()))
         self._const = np.concatenate(consts) if consts else np.zeros(0)
         self._plans = plans
         kinds: dict[tuple[bool, bool], list[_SectionPlan]] = {}
@@ -386,8 +390,8 @@ class StrainSolver:
         values = eps.tolist()
         if not (all(map(math.isfinite, values)) and min(values, default=0.0) > -1.0):
             self._check(eps)                              # raises
-        targets = self._targets(eps)
-        q = (targets @ self._pinv_t).tolist()
+        targets = [ln * (1.0 + e) / u for e, (ln, u) in zip(values, self._scales)]
+        q = [_dot(row, targets) for row in self._rows]
         arcs = []
         for plan in self._plans:
             if plan.error is not None:
@@ -463,13 +467,9 @@ class StrainSolver:
         if (eps <= -1.0).any():
             raise ConfigurationError(f'strains must be > -1, got {eps!r}')
 
-    def _targets(self, eps: NDArray) -> NDArray:
-        """Path lengths [m] the strains give (module docstring)."""
-        return self._geometry.straight_length * (1.0 + eps) / self._unstrained
-
     def _solve(self, eps: NDArray) -> NDArray:
         self._check(eps)
-        targets = self._targets(eps)
+        targets = self._geometry.straight_length * (1.0 + eps) / self._unstrained
         q = targets @ self._pinv_t                        # (..., rows)
         w = self._const - q                               # guided solution (S = 1)
         out = np.empty(eps.shape[:-1] + (self._n_sections, 3))
@@ -528,7 +528,16 @@ class StrainSolver:
                     raise InconsistentStrainsError(f'{exc} (strain vector {r})') from None
 
 
-def _spacer_root(plan: _SectionPlan, q: list[float], targets: NDArray) -> tuple:
+def _dot(row: list[float], values: list[float]) -> float:
+    """Σ row_j·values_j on plain floats, accumulated in order (as numpy's product of these
+    small shapes)."""
+    acc = 0.0
+    for a, b in zip(row, values):
+        acc += a * b
+    return acc
+
+
+def _spacer_root(plan: _SectionPlan, q: list[float], targets: Sequence[float]) -> tuple:
     """``(kappa, phi, l)`` of a spacer-disk section from ``q = P L`` (module docstring);
     ``targets`` the path lengths of every wire (for the messages)."""
     n = plan.n_segments
@@ -563,7 +572,7 @@ def _spacer_root(plan: _SectionPlan, q: list[float], targets: NDArray) -> tuple:
         if not g_fun(top) > 0.0:
             raise InconsistentStrainsError(
                 f'section {plan.id!r}: no configuration with < 180 deg per spacer segment '
-                f'gives path lengths {targets[plan.wires]!r} m')
+                f'gives path lengths {np.asarray(targets)[plan.wires]!r} m')
         # scipy.optimize.brentq's compiled core, the same root: without the wrapper's argument
         # checks and per-evaluation NaN test (G is finite here), a third of a solve's cost
         t = _brentq(g_fun, 0.0, top, 1e-300, _RTOL, 200, (), False, True)
@@ -575,8 +584,8 @@ def _spacer_root(plan: _SectionPlan, q: list[float], targets: NDArray) -> tuple:
         ell, bend = plan.length, [(s * ci - qi) / s for ci, qi in zip(c, q)]
     if ell <= 0.0:
         raise InconsistentStrainsError(
-            f'section {plan.id!r}: path lengths {targets[plan.wires]!r} m give a non-positive '
-            f'length {ell!r} m')
+            f'section {plan.id!r}: path lengths {np.asarray(targets)[plan.wires]!r} m give a '
+            f'non-positive length {ell!r} m')
     if plan.planar:
         return bend[0] / ell, 0.0, ell
     u, v = bend
