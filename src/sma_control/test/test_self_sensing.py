@@ -93,6 +93,39 @@ def test_branch_follows_the_sign_of_the_resistance_rate():
     assert eps[0] == pytest.approx(0.05)
 
 
+def test_plain_float_path_keeps_the_array_path_state():
+    """SelfSensing.strains_of (the loop's plain floats) and update (arrays) give the same
+    strains, branches and heat states, sample by sample (thermal maps: goergen's; a
+    branches map and an unmapped wire: the fish's); NaN readings and currents included."""
+    from sma_control.loop import calibration_path
+    goergen = load_robot('goergen_3wire')
+    cases = [(goergen, SelfSensing.from_yaml(calibration_path('goergen_3wire.yaml'), goergen),
+              6.9),
+             (FISH, SelfSensing(FISH.wire_ids, {'s1_left': BranchesMap(
+                 's1_left', 12.0, 1.0, (0.03, 0.01, 0.0, 0.0), cooling=(0.05, 0.0, 0.0, 0.0))}),
+              12.2)]
+    rng = np.random.default_rng(5)
+    for desc, sensing, r0 in cases:
+        twin = SelfSensing(sensing.wire_ids, sensing.maps, sensing.branch_threshold,
+                           sensing.filter_time)
+        n = len(desc.wires)
+        for k in range(300):
+            r = r0 + 0.3 * np.sin(0.05 * k + np.arange(n)) + rng.normal(0.0, 0.005, n)
+            i = rng.uniform(0.0, 0.5, n)
+            if k % 17 == 0:
+                r[k % n] = math.nan
+            if k % 23 == 0:
+                i[(k + 1) % n] = math.nan
+            dt = 0.0 if k % 50 == 49 else 0.01
+            a = sensing.update(r, i, dt)
+            b = twin.strains_of(r.tolist(), i.tolist(), dt)
+            assert np.array_equal(a, b, equal_nan=True)
+            assert np.array_equal(sensing.heating, twin.heating)
+            assert np.array_equal(sensing.heat, np.array(twin.heat_of()), equal_nan=True)
+        thermal = [isinstance(sensing.maps.get(w), MAP_KINDS['thermal']) for w in desc.wire_ids]
+        assert np.array_equal(np.isfinite(sensing.heat), thermal)
+
+
 def test_pair_bending_inverts_the_chord_geometry():
     pairs = PairBending(FISH)
     assert set(pairs.pairs) == {0, 1, 2}
