@@ -365,15 +365,18 @@ class ControlLoop:
         sensing = cfg.sensing
         # as the calibrated wire would read
         r_cal = [x * k for x, k in zip(rs, self._rest.scale)]
+        # a pair's bending from the measured sample; both its wires' strains follow from it
+        self._pair_theta = self._pair_bending.sensed_bending(
+            r_cal, cs, sensing.bending_maps if sensing is not None else None)
         if sensing is not None:
-            eps = sensing.strains_of(r_cal, cs, dt)
+            # the wires of a sensed pair need no strain map reading (only its state kept)
+            bent = {j for i, theta in self._pair_theta.items() if math.isfinite(theta)
+                    for j in self._pair_bending.pairs[i]}
+            eps = sensing.strains_of(r_cal, cs, dt, skip=bent)
             sig.heat = sensing.heat_of()
         else:
             eps = [math.nan] * self._n
         eps = self._rest.passive_strains(eps, rs, cs, self._spatial_wires)
-        # a pair's bending from the measured sample; both its wires' strains follow from it
-        self._pair_theta = self._pair_bending.sensed_bending(
-            r_cal, cs, sensing.bending_maps if sensing is not None else None)
         eps = self._pair_bending.pair_strains(eps, self._pair_theta)
         a = dt / (cfg.measurement_filter + dt)
         g = dt / (cfg.thermal_time + dt)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Container, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -196,10 +196,11 @@ class SelfSensing:
         return np.array(self.strains_of(r.reshape(-1).tolist(), i.reshape(-1).tolist(), dt)
                         ).reshape(r.shape)
 
-    def strains_of(self, resistance: list[float], current: list[float], dt: float
-                   ) -> list[float]:
+    def strains_of(self, resistance: list[float], current: list[float], dt: float,
+                   skip: Container[int] = ()) -> list[float]:
         """:meth:`update` of one sample on plain floats, one per wire (the control loop's
-        path)."""
+        path); the wires in ``skip`` read NaN (their branch and heat state go on all the
+        same)."""
         st = self._state
         last_r, rates, heating, heats = st['r'], st['rate'], st['heating'], st['heat']
         if dt > 0.0:
@@ -225,7 +226,7 @@ class SelfSensing:
                 r_h = r_j if math.isfinite(r_j) else last_r[j]
                 power = i_j * i_j * r_h if math.isfinite(r_h) else 0.0
                 heats[j] += -math.expm1(-dt / m.time_constant) * (power - heats[j])
-            if math.isfinite(r_j):
+            if math.isfinite(r_j) and j not in skip:
                 out[j] = m.value_of(r_j, i_j, heating[j], heats[j] if thermal else None)
         return out
 
