@@ -369,7 +369,8 @@ class ControlLoop:
         self._pair_theta = self._pair_bending.sensed_bending(
             r_cal, cs, sensing.bending_maps if sensing is not None else None)
         if sensing is not None:
-            # the wires of a sensed pair need no strain map reading (only its state kept)
+            # a sensed pair's wires skip their strain maps (their strains follow from the
+            # bending, below); the maps' branch and heat state go on
             bent = {j for i, theta in self._pair_theta.items() if math.isfinite(theta)
                     for j in self._pair_bending.pairs[i]}
             eps = sensing.strains_of(r_cal, cs, dt, skip=bent)
@@ -526,7 +527,7 @@ class ControlLoop:
         limit; a larger value restores the description limits)."""
         if not (math.isfinite(limit) and limit > 0.0):
             raise ControlConfigError(f'current limit must be > 0 A, got {limit!r}')
-        self._max = [min(float(w.max_current), limit) for w in self.description.wires]
+        self._max = [min(float(w.max_current), float(limit)) for w in self.description.wires]
         for drive, m in zip(self._drives, self._max):
             drive.set_max_current(m)
         for pair in self._pairs:
