@@ -314,11 +314,10 @@ class ThermalPairLaw:
         # the delay-compensated observer (:meth:`measure`)
         self._pred = [math.nan, math.nan]       # P̂ of the commanded currents [W]
         self._meas = [math.nan, math.nan]       # P̂ of the measured currents [W]
-        self._pred_hist = np.zeros((LAG_SAMPLES, 2))   # ring: _pred after each command
-        self._cmd_hist = np.zeros((LAG_SAMPLES, 2))    # ring: the commands [A]
+        # newest first: per command, _pred after it [W] and the command [A], of both wires
+        self._hist = np.zeros((LAG_SAMPLES, 4))
         self._cost = np.zeros(LAG_SAMPLES)      # mean squared current mismatch per lag [A²]
-        self._head = -1                         # ring index of the newest command
-        self._count = 0                         # commands in the ring
+        self._count = 0                         # commands in the history
         self.lag = 0                            # samples: the link delay recognised
         self._offset = [0.0, 0.0]               # P̂_meas − P̂_pred(then), low-passed [W]
 
@@ -345,9 +344,9 @@ class ThermalPairLaw:
                 step = a * (currents[k] * currents[k] * r - self._pred[k])
                 self._pred[k] += step
                 self.state[k] += step
-        self._head = (self._head + 1) % LAG_SAMPLES
-        self._pred_hist[self._head] = self._pred
-        self._cmd_hist[self._head] = currents
+        hist = self._hist
+        hist[1:] = hist[:-1]
+        hist[0] = (self._pred[0], self._pred[1], currents[0], currents[1])
         if self._count < LAG_SAMPLES:
             # a lag just within the history has no mismatch of its own yet: it starts at the
             # worst one, so that it is chosen only once its commands match better
@@ -373,28 +372,30 @@ class ThermalPairLaw:
                 or math.isnan(self._meas[1]):
             return
         n = self._count
-        back = (self._head - np.arange(n)) % LAG_SAMPLES          # newest first
-        cmd = self._cmd_hist[back]
-        ok = [math.isfinite(c) for c in currents]
+        cmd = self._hist[:n, 2:]
+        ok = (math.isfinite(currents[0]), math.isfinite(currents[1]))
         if ok[0] or ok[1]:
-            meas = np.array([c if f else 0.0 for c, f in zip(currents, ok)])
-            miss = ((cmd - meas) ** 2 * np.array(ok, dtype=float)).sum(axis=1)
-            b = -math.expm1(-dt / LAG_FILTER)
-            self._cost[:n] += b * (miss - self._cost[:n])
-            best = int(np.argmin(self._cost[:n]))
-            if self._cost[best] < LAG_SWITCH * self._cost[min(self.lag, n - 1)]:
+            if ok[0] and ok[1]:
+                miss = ((cmd - currents) ** 2).sum(axis=1)
+            else:
+                meas = [c if f else 0.0 for c, f in zip(currents, ok)]
+                miss = ((cmd - meas) ** 2 * np.array(ok, dtype=float)).sum(axis=1)
+            cost = self._cost[:n]
+            cost += -math.expm1(-dt / LAG_FILTER) * (miss - cost)
+            best = int(cost.argmin())
+            if cost[best] < LAG_SWITCH * cost[min(self.lag, n - 1)]:
                 self.lag = best          # clearly better: equal costs (steady commands) keep it
         a = -math.expm1(-dt / self.config.time_constant)
         c_gain = -math.expm1(-dt / CORRECTION_TIME)
-        newest = self._pred_hist[back[0]]
-        then = self._pred_hist[back[self.lag]]
+        newest = self._hist[0].tolist()
+        then = self._hist[self.lag].tolist()
         for k in (0, 1):
             r = self._r[k]
-            c = currents[k] if ok[k] else float(cmd[self.lag, k])
+            c = currents[k] if ok[k] else then[2 + k]
             if math.isfinite(r):
                 self._meas[k] += a * (c * c * r - self._meas[k])
-            self._offset[k] += c_gain * (self._meas[k] - float(then[k]) - self._offset[k])
-            self.state[k] = float(newest[k]) + self._offset[k]
+            self._offset[k] += c_gain * (self._meas[k] - then[k] - self._offset[k])
+            self.state[k] = newest[k] + self._offset[k]
 
     def _track(self, theta: float, dt: float) -> float:
         """Low-passed rate [rad/s] of the sensed bending (0 until known)."""
