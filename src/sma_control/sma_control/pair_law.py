@@ -30,8 +30,7 @@ uses exactly that, in three parts:
 
 Margins (the observer's loop): with the command I²R = k P* − (k − 1) P̂, k = τ/τ_r, and P̂ the
 Smith predictor of :meth:`ThermalPairLaw.measure`, the loop is
-L(s) = (k − 1)/(τ s + 1) · (1 + F(s) (e^(−sT) − e^(−sT̂))), T the link delay, T̂ the lag
-recognised and F the correction's low-pass:
+L(s) = (k − 1)/(τ s + 1) · (1 + e^(−sT) − e^(−sT̂)), T the link delay and T̂ the lag recognised:
 with T̂ = T the delay leaves the loop (the inversion's own first-order loop remains), with T̂ = 0
 (the measured currents alone) it is the delayed loop whose gain margin falls to ~2 at 100 ms;
 :func:`observer_margins` computes them.
@@ -62,7 +61,6 @@ GAIN_STEP = 0.1       # largest relative change of a model gain learned from one
 LAG_SAMPLES = 40      # longest link delay the observer recognises [samples] (0.2 s at 200 Hz)
 LAG_FILTER = 0.5      # s, mean of the command/measurement mismatch that picks the lag
 LAG_SWITCH = 0.8      # another lag is taken once its mismatch is below this share of the present's
-CORRECTION_TIME = 0.1  # s, low-pass of the measured heat's difference from the prediction
 
 __all__ = ['ThermalPairConfig', 'SteadyTable', 'ThermalPairLaw', 'observer_margins',
            'trim_margins', 'wire_time_constant']
@@ -319,7 +317,6 @@ class ThermalPairLaw:
         self._cost = np.zeros(LAG_SAMPLES)      # mean squared current mismatch per lag [A²]
         self._count = 0                         # commands in the history
         self.lag = 0                            # samples: the link delay recognised
-        self._offset = [0.0, 0.0]               # P̂_meas − P̂_pred(then), low-passed [W]
 
     def start(self, currents: tuple[float, float], resistances: tuple[float, float]) -> None:
         """Start the observer of a wire not yet observed at the measured I² R [W] (a wire found
@@ -359,15 +356,12 @@ class ThermalPairLaw:
         The measured currents are what reached the wires -- late by the link's delay, with
         commands lost or merged by a bursty link. A second observer integrates them, and the
         state the law uses is that one advanced by what was commanded since (a Smith
-        predictor): P̂ = P̂_pred(now) + F [P̂_meas − P̂_pred(now − lag)], F a low-pass of
-        ``CORRECTION_TIME``. The lag [samples] is the one whose commands best match the
-        measured currents (least mean square over ``LAG_FILTER``, changed only for a clearly
-        better one). On an ideal link P̂ is the commanded prediction; when the currents that
-        flow differ from the commands (lost or merged in bursts, clipped, a source off its
-        calibration) the difference enters the state one lag late, with no command inside
-        that loop. The low-pass keeps a jittered *measurement* (samples showing the wire a
-        varying time ago) out of the command: unfiltered, 2 of 7 graph steps with 30 ms + up
-        to 20 ms of jitter were held ~1.1° over, filtered none of 7."""
+        predictor): P̂ = P̂_meas + P̂_pred(now) − P̂_pred(now − lag). The lag [samples] is the
+        one whose commands best match the measured currents (least mean square over
+        ``LAG_FILTER``, changed only for a clearly better one). On an ideal link P̂ is the
+        commanded prediction; when the currents that flow differ from the commands (lost or
+        merged in bursts, clipped, a source off its calibration) the difference enters the
+        state one lag late, with no command inside that loop."""
         if not dt > 0.0 or self._count == 0 or math.isnan(self._meas[0]) \
                 or math.isnan(self._meas[1]):
             return
@@ -386,7 +380,6 @@ class ThermalPairLaw:
             if cost[best] < LAG_SWITCH * cost[min(self.lag, n - 1)]:
                 self.lag = best          # clearly better: equal costs (steady commands) keep it
         a = -math.expm1(-dt / self.config.time_constant)
-        c_gain = -math.expm1(-dt / CORRECTION_TIME)
         newest = self._hist[0].tolist()
         then = self._hist[self.lag].tolist()
         for k in (0, 1):
@@ -394,8 +387,7 @@ class ThermalPairLaw:
             c = currents[k] if ok[k] else then[2 + k]
             if math.isfinite(r):
                 self._meas[k] += a * (c * c * r - self._meas[k])
-            self._offset[k] += c_gain * (self._meas[k] - then[k] - self._offset[k])
-            self.state[k] = newest[k] + self._offset[k]
+            self.state[k] = self._meas[k] + (newest[k] - then[k])
 
     def _track(self, theta: float, dt: float) -> float:
         """Low-passed rate [rad/s] of the sensed bending (0 until known)."""
@@ -526,23 +518,20 @@ class ThermalPairLaw:
         self._set_gain(self.gain - rate * (err - math.copysign(band, err)) * dt)
 
 
-def observer_margins(time_constant: float, response_time: float, delay: float, lag: float,
-                     correction_time: float = CORRECTION_TIME) -> tuple[float, float]:
+def observer_margins(time_constant: float, response_time: float, delay: float, lag: float
+                     ) -> tuple[float, float]:
     """Phase margin [deg] and gain margin [1] of the observer's loop (module docstring).
 
-    L(s) = (k − 1)/(τ s + 1) · (1 + F(s) (e^(−sT) − e^(−sT̂))), k = τ/τ_r,
-    F(s) = 1/(τ_c s + 1): ``time_constant`` τ [s], ``response_time`` τ_r [s], ``delay`` T [s]
-    (link and sampling), ``lag`` T̂ [s] (the lag the predictor assumes), ``correction_time``
-    τ_c [s] (0: the correction unfiltered). Evaluated on a dense logarithmic frequency grid,
-    the phase unwrapped; the lowest phase margin over every gain crossover, inf when the
-    phase never reaches −180°.
+    L(s) = (k − 1)/(τ s + 1) · (1 + e^(−sT) − e^(−sT̂)), k = τ/τ_r: ``time_constant`` τ [s],
+    ``response_time`` τ_r [s], ``delay`` T [s] (link and sampling), ``lag`` T̂ [s] (the lag
+    the predictor assumes). Evaluated on a dense logarithmic frequency grid, the phase
+    unwrapped; the lowest phase margin over every gain crossover, inf when the phase never
+    reaches −180°.
     """
     k = time_constant / response_time
     w = np.logspace(-3.0, 4.0, 200001)
     s = 1j * w
-    f = 1.0 / (correction_time * s + 1.0)
-    correction = f * (np.exp(-s * delay) - np.exp(-s * lag))
-    loop = (k - 1.0) / (time_constant * s + 1.0) * (1.0 + correction)
+    loop = (k - 1.0) / (time_constant * s + 1.0) * (1.0 + np.exp(-s * delay) - np.exp(-s * lag))
     mag = np.abs(loop)
     phase = np.unwrap(np.angle(loop))
     cross = np.flatnonzero(np.diff(np.sign(mag - 1.0)))

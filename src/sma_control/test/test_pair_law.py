@@ -289,7 +289,7 @@ def test_observer_margins_against_the_closed_form():
         pm, gm = observer_margins(tau, tr, delay, delay)
         assert pm == pytest.approx(180.0 - math.degrees(math.atan(wc * tau)), abs=0.05)
         assert gm == math.inf
-        pm, gm = observer_margins(tau, tr, delay, 0.0, correction_time=0.0)
+        pm, gm = observer_margins(tau, tr, delay, 0.0)
         assert pm == pytest.approx(180.0 - math.degrees(math.atan(wc * tau) + wc * delay),
                                    abs=0.05)
         w180 = brentq(lambda w: math.atan(w * tau) + w * delay - math.pi, 1e-3, 1e4)
