@@ -54,7 +54,7 @@ def setpoint(robot: str) -> tuple[str, list[str], list[float]] | None:
     if robot == 'goergen_3wire':
         return 'setpoint/wires', ['w1'], [6.95]
     if robot == 'fish_3segment':
-        from sma_kinematics.robot_description import load_robot
+        from sma_description import load_robot
         d = load_robot(robot)
         return ('setpoint/sections', [f'{s}/kappa' for s in d.section_ids],
                 [2.0 * FISH_BETA / d.section(s).length if s == 's1' else 0.0

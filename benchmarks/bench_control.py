@@ -24,7 +24,7 @@ import numpy as np
 from sma_control.calibration import calibrate, preheat_floor
 from sma_control.feedforward import preset_times
 from sma_control.loop import ControlLoop
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 
 def update_cost(robot: str, calls: int) -> float:

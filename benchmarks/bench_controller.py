@@ -69,7 +69,7 @@ def run_graph(robot: str, rate: float, seconds: float) -> dict[str, float]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
     from std_msgs.msg import Float64MultiArray
 
     names = list(load_robot(robot).wire_ids)

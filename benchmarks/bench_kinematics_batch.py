@@ -23,7 +23,7 @@ from sma_kinematics.arc import Arc
 from sma_kinematics.errors import UnreachableError
 from sma_kinematics.inverse import default_limits, solve_ik
 from sma_kinematics.mappings import StrainSolver, arcs_from_strains, wire_strains
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import arc_transform, tip_transform
 from sma_kinematics.workspace import compare_section_counts, spatial_robot
 

@@ -45,7 +45,7 @@ WARMUP = 50          # samples discarded at the start of each run
 def _configurations(robot: str, count: int) -> list:
     """A moving configuration per tick: each section bends and turns slowly."""
     from sma_kinematics.arc import Arc
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     d = load_robot(robot)
     out = []
@@ -84,7 +84,7 @@ def run_one(robot: str, rate: float, duration: float, domain_id: int, log_dir: P
     from sensor_msgs.msg import JointState
 
     from sma_kinematics.mappings import wire_strains
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     description = load_robot(robot)
     strains = [wire_strains(description, a) for a in _configurations(robot, 400)]

@@ -163,7 +163,7 @@ def mismatched_robot_file(robot: str, changes: dict[str, tuple[str, float]], pat
     simulated robot of the driver, while the controller keeps the shipped description and
     calibration."""
     import yaml
-    from sma_kinematics.robot_description import robot_description_path
+    from sma_description import robot_description_path
 
     raw = yaml.safe_load(robot_description_path(robot).read_text(encoding='utf-8'))
 
@@ -187,7 +187,7 @@ def mismatched_robot_file(robot: str, changes: dict[str, tuple[str, float]], pat
 def run_case(args: argparse.Namespace, delay: float, section: str | None,
              angle_deg: float | None, sim_robot: str | None = None) -> str:
     import rclpy
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
     d = load_robot(args.robot)
     driver = _start('sma_driver', 'driver', {
         'robot': sim_robot or args.robot, 'publish_rate': 200.0, 'command_latency': delay,

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from sma_control.loop import ControlLoop, LoopConfig
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 RATE = 200.0                 # Hz, the shipped control rate

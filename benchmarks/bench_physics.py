@@ -15,7 +15,7 @@ import pstats
 import time
 
 import numpy as np
-from sma_kinematics.robot_description import SHIPPED_ROBOTS, load_robot
+from sma_description import SHIPPED_ROBOTS, load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 DT = 1e-3

@@ -55,7 +55,7 @@ def _exe(package: str, name: str) -> str:
 def held_setpoint(robot: str) -> tuple[list[str], list[float], str, float, float]:
     """(names, positions) of the held section setpoint, the truth entry judged, the factor from
     its κ to the judged angle [rad per 1/m] and the target angle [rad]."""
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
     d = load_robot(robot)
     if robot == 'fish_3segment':
         names = [f'{s}/kappa' for s in d.section_ids]

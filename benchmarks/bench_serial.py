@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 from sma_driver.backends.serial import SerialBackend
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 
 def _percentiles(values: list[float]) -> tuple[float, float]:

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from sma_driver.backends.i2c import I2cBackend
-from sma_kinematics.robot_description import SHIPPED_ROBOTS, load_robot
+from sma_description import SHIPPED_ROBOTS, load_robot
 
 BUS_HZ = 400e3
 

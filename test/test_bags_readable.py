@@ -16,7 +16,7 @@ def _metadata(bag: Path) -> dict:
 
 
 def test_there_is_a_reference_bag_per_shipped_robot():
-    from sma_kinematics.robot_description import SHIPPED_ROBOTS
+    from sma_description import SHIPPED_ROBOTS
 
     assert {p.name for p in BAG_DIRS} >= set(SHIPPED_ROBOTS)
 

@@ -128,7 +128,7 @@ def test_replay_reproduces_strains_sections_and_commands(ros_graph, bag):
     from std_msgs.msg import Float64MultiArray
 
     from sma_bringup.sim import node_args, params_file_for
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     robot, recorded, commands = _recorded(bag)
     description = load_robot(robot)

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@sma-continuum.org">SMA continuum robot maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>sma_description</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
   <exec_depend>sma_sim_hw</exec_depend>
   <exec_depend>sma_driver</exec_depend>

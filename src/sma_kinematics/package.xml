@@ -3,10 +3,11 @@
 <package format="3">
   <name>sma_kinematics</name>
   <version>0.1.0</version>
-  <description>Constant-curvature kinematics, inverse kinematics, robot descriptions and the Goergen design calculator for SMA-driven continuum robots; kinematics node.</description>
+  <description>Constant-curvature kinematics, inverse kinematics and the Goergen design calculator for SMA-driven continuum robots; kinematics node.</description>
   <maintainer email="maintainers@sma-continuum.org">SMA continuum robot maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>sma_description</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -7,6 +7,7 @@
   <maintainer email="maintainers@sma-continuum.org">SMA continuum robot maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>sma_description</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -28,7 +28,7 @@ pytestmark = [pytest.mark.reliability, pytest.mark.graph]
 SENSING = 0.02      # A, the driver's default sensing current
 ATOL = 0.01         # A, measured vs applied current (ADC LSB 0.25 mA, noise 0.1 mA)
 LIMIT = 0.6         # A, goergen_3wire max_current of every wire
-ROBOTS = Path(__file__).resolve().parents[2] / 'src/sma_kinematics/sma_kinematics/robots'
+ROBOTS = Path(__file__).resolve().parents[2] / 'src/sma_description/sma_description/robots'
 
 
 # current_command -----------------------------------------------------------------------------

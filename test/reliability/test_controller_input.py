@@ -27,7 +27,7 @@ pytestmark = [pytest.mark.reliability, pytest.mark.graph]
 CTRL = '/sma_controller: controller'
 LIMIT = 0.6          # A, goergen_3wire max_current
 ATOL = 0.01          # A
-ROBOTS = Path(__file__).resolve().parents[2] / 'src/sma_kinematics/sma_kinematics/robots'
+ROBOTS = Path(__file__).resolve().parents[2] / 'src/sma_description/sma_description/robots'
 
 
 BAD_SECTION_SETPOINTS = [

@@ -39,7 +39,7 @@ WIRE_IDS = ('w1', 'w2', 'w3')
 def _supervisor(robot: str = 'goergen_3wire'):
     from sma_driver.config import absolute_limits, driver_defaults, wire_thermal_models
     from sma_driver.safety import SafetySupervisor, ThermalGuard
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     d = load_robot(robot)
     df = driver_defaults(d)
@@ -130,7 +130,7 @@ def test_kinematics_strain_decoder_accepts_or_names_the_reason(names, positions)
 @given(strains=st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3))
 def test_kinematics_inverse_of_any_finite_strains_is_finite_or_rejected(strains):
     from sma_kinematics.mappings import arcs_from_strains
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     d = load_robot('goergen_3wire')
     try:
@@ -146,7 +146,7 @@ def test_kinematics_inverse_of_any_finite_strains_is_finite_or_rejected(strains)
 def goergen_loop_parts():
     from sma_control.loop import LoopConfig, calibration_path
     from sma_control.self_sensing import SelfSensing
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     d = load_robot('goergen_3wire')
     sensing = SelfSensing.from_yaml(calibration_path('goergen_3wire.yaml'), d)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 pytestmark = [pytest.mark.reliability, pytest.mark.graph]
 

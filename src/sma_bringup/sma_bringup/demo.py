@@ -35,8 +35,8 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from sma_kinematics.errors import RobotDescriptionError
-from sma_kinematics.robot_description import DEFAULT_ROBOT, SHIPPED_ROBOTS, load_robot
+from sma_description.errors import RobotDescriptionError
+from sma_description import DEFAULT_ROBOT, SHIPPED_ROBOTS, load_robot
 
 DEFAULT_DOMAIN_ID = 71
 LIVE_WAIT = 120.0             # s the live demo waits for Foxglove to connect before the task

@@ -41,9 +41,9 @@ from sma_control.controller_node import ControllerNode
 from sma_control.errors import ControlError
 from sma_driver.driver_node import DriverNode, autostart
 from sma_driver.errors import DriverConfigError
-from sma_kinematics.errors import RobotDescriptionError
+from sma_description.errors import RobotDescriptionError
 from sma_kinematics.kinematics_node import KinematicsNode
-from sma_kinematics.robot_description import DEFAULT_ROBOT, SHIPPED_ROBOTS
+from sma_description import DEFAULT_ROBOT, SHIPPED_ROBOTS
 from sma_kinematics.runtime import (EXECUTORS, THREAD_PRIORITY_RANGE, StopSignals, freeze_heap,
                                     init_ros, make_executor, set_thread_priority,
                                     spin_until_stopped)

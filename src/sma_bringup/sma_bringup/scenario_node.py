@@ -28,8 +28,8 @@ from typing import Any, Sequence
 import yaml
 
 from sma_bringup.scenarios import ScenarioError, make_scenario, scenario_names
-from sma_kinematics.errors import RobotDescriptionError
-from sma_kinematics.robot_description import DEFAULT_ROBOT, load_robot
+from sma_description.errors import RobotDescriptionError
+from sma_description import DEFAULT_ROBOT, load_robot
 
 PROG = 'scenario'
 NODE_NAME = 'sma_scenario'

@@ -48,8 +48,8 @@ from sma_bringup.runner import (ChildSpec, RunnerError, Supervisor, claim_domain
                                 describe_exit,
                                 ros_environment)
 from sma_bringup.scenarios import ScenarioError, make_scenario
-from sma_kinematics.errors import RobotDescriptionError
-from sma_kinematics.robot_description import DEFAULT_ROBOT, SHIPPED_ROBOTS, load_robot
+from sma_description.errors import RobotDescriptionError
+from sma_description import DEFAULT_ROBOT, SHIPPED_ROBOTS, load_robot
 from sma_kinematics.runtime import StopSignals
 
 PROG = 'sim'

@@ -61,7 +61,7 @@ def test_sim_launch_executables_of_this_package_exist():
 
 
 def test_parameter_files_exist_for_every_shipped_robot():
-    from sma_kinematics.robot_description import SHIPPED_ROBOTS
+    from sma_description import SHIPPED_ROBOTS
     import yaml
 
     for robot in SHIPPED_ROBOTS:

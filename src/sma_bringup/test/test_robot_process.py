@@ -17,7 +17,7 @@ import time
 import numpy as np
 import pytest
 
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 pytestmark = pytest.mark.graph
 

@@ -12,7 +12,7 @@ from sma_bringup.scenarios import (SCENARIOS, TENDRIL_OBSERVE_TIME, ScenarioErro
                                    beta_to_kappa, default_scenario, kappa_to_beta,
                                    make_scenario, sample, scenario_names)
 from sma_control.feedforward import TendrilModel, preset_times
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import tip_transform
 from sma_kinematics.arc import Arc
 

@@ -169,7 +169,7 @@ def test_calibration_scenario_records_a_bag_the_calibration_fits(ros_graph, tmp_
     import numpy as np
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     from sma_bringup.scenarios import make_scenario
     from sma_bringup.sim import OPEN_LOOP_TOPICS

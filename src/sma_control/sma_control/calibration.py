@@ -395,7 +395,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point (``calibrate`` console script)."""
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     parser = _parser()
     args = parser.parse_args(argv)

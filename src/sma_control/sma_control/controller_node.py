@@ -51,7 +51,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from sensor_msgs.msg import JointState
 from sma_kinematics.parameters import (declare, integers_as_doubles, robot_hardware_id,
                                        status_name)
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 

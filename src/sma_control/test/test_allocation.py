@@ -10,7 +10,7 @@ import pytest
 from sma_control.allocation import (PairAllocator, clamp_section, max_kappa,
                                     passive_limit_factor, pulling_wires, target_strains)
 from sma_kinematics.arc import Arc
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 GOERGEN = load_robot('goergen_3wire')
 L = GOERGEN.sections[0].length

@@ -12,7 +12,7 @@ import pytest
 from sma_control.calibration import calibration_currents, main
 from sma_control.self_sensing import SelfSensing
 from sma_control.wire_maps import KINDS
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 
 def test_sequence_visits_every_wire_and_respects_floor_and_limits():

@@ -22,7 +22,7 @@ from sma_control.calibration import (calibration_currents, evaluate, preheat_flo
 from sma_control.errors import CalibrationError
 from sma_control.recorded import record_from_bag
 from sma_control.self_sensing import SelfSensing
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 STATE_DT = 0.005       # s, the driver's 200 Hz
 TRUTH_EVERY = 4        # truth at 50 Hz

@@ -29,7 +29,7 @@ from sma_control.feedforward import TendrilModel, preset_times
 from sma_control.loop import LoopConfig, calibration_path
 from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 DRIVER_RATE = 200.0         # Hz, wire_states of the sim driver in these tests
 

@@ -17,7 +17,7 @@ from sma_control.controller_parameters import (SETTING_NAMES, SETTING_PARAMETERS
 from sma_control.errors import ControlConfigError
 from sma_control.loop import LoopConfig
 from sma_control.supervision import WireSupervisor
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 
 def _defaults(robot: str) -> tuple[object, dict]:

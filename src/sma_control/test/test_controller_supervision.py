@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sma_control.types import LoopOutput
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 DT = 0.005                  # s, 200 Hz samples

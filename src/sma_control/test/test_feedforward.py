@@ -10,7 +10,7 @@ import pytest
 from sma_control.errors import ScheduleError
 from sma_control.feedforward import (TABLE_I_TRIALS, FeedForwardConfig, TendrilModel,
                                      currents_at, preset_times, schedule_activations)
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 
 @pytest.fixture(scope='module')

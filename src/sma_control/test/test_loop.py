@@ -27,7 +27,7 @@ from sma_control.self_sensing import (FISH_REST_RESISTANCE, SelfSensing, heat_st
                                       paper_bending_maps)
 from sma_control.types import WireMode
 from sma_control.wire_maps import WireMap
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 DT = 0.02          # s, 50 Hz control

@@ -23,7 +23,7 @@ from sma_control.loop import ControlLoop
 from sma_control.measurement import (ABSOLUTE_RESISTANCE, MeasurementLimits, SampleFault,
                                      check_sample, describe_faults, nominal_resistance)
 from sma_control.types import FopdtModel
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 PROPERTY = settings(max_examples=25, deadline=None, derandomize=True, database=None,

@@ -8,7 +8,7 @@ import pytest
 from sma_control.errors import ControlConfigError
 from sma_control.pair_law import (GAIN_STEP, SteadyTable, ThermalPairConfig, ThermalPairLaw,
                                   trim_margins, wire_time_constant)
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 R = 12.0                     # Ω, a wire's resistance in these tests

@@ -64,7 +64,7 @@ def test_bad_numbers_and_unknown_keys_are_rejected():
 def test_floor_temperature_rise_is_the_simulated_wires():
     """fish_3segment: a wire held at the 50 mA floor in the simulator warms by what the energy
     balance gives from its measured resistance (two strands of 87 mm, 150 µm, h 250)."""
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
     from sma_sim_hw.robot_sim import RobotSim
     fish = load_robot('fish_3segment')
     sim = RobotSim(fish, seed=1)

@@ -14,7 +14,7 @@ from sma_control.wire_maps import (KINDS, MAP_KINDS, BranchesMap, WireMap, inter
                                    make_map)
 from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 FISH = load_robot('fish_3segment')
 

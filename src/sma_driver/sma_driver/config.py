@@ -18,6 +18,7 @@ from typing import Any, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
+from sma_description.material import THERMAL_KEYS, require_material
 from sma_kinematics.runtime import EXECUTORS, check_thread_priority
 
 from .errors import DriverConfigError
@@ -36,19 +37,14 @@ SIM_LINK_DELAY_RANGE = (0.0, 1.0)           # s, sim backend: command/measuremen
 # 0.2 s; a wire at its limit current reaches about 330 K in about 1 s)
 COMMAND_TIMEOUT_CEILING = 2.0
 # keys of the description's ``driver`` block that are hard limits of the robot, validated by
-# the description loader (sma_kinematics.robot_description), not parameter defaults
+# the description loader (sma_description.loader), not parameter defaults
 DESCRIPTION_LIMIT_KEYS = ('max_wire_temperature_ceiling',)
 
-# NiTi wire constants for the driver's own (conservative) thermal estimate. Density and specific
-# heat: Dynalloy Flexinol technical data (6450 kg/m^3, 0.2 cal/(g K) = 837 J/(kg K)). The
-# convection coefficient is deliberately on the low side of still air around a thin wire
-# (Flexinol's 150 µm wire cools from 70 °C in about 2 s, i.e. h ≈ 100 W/(m^2 K)), so the estimate
-# runs hotter than the wire and the guard trips early rather than late. Electrical resistivity
-# (austenite/martensite mean, 0.8 to 1.0 µΩ m) is only used when no resistance was measured.
-NITI_DENSITY = 6450.0               # kg/m^3
-NITI_SPECIFIC_HEAT = 837.0          # J/(kg K)
+# Electrical resistivity of NiTi (austenite/martensite mean, 0.8 to 1.0 µΩ m), only used for a
+# wire's heat while no resistance was measured. The guard's density, specific heat and
+# convection coefficient are the robot's material (sma_description.material, the ``material``
+# block the physics reads too), overridable in the ``driver`` block; none has a default.
 NITI_RESISTIVITY = 1.0e-6           # Ω m (upper end: conservative)
-CONVECTION_COEFFICIENT = 100.0      # W/(m^2 K)
 # The estimate's convective conductance is this share of the one the constants give: a
 # calibrated description matches the wire in still air, but the guard's estimate must run
 # hotter than the wire, not level with it (with the physics' own constants it ran 2-3 K cooler
@@ -67,10 +63,10 @@ DEFAULTS: dict[str, Any] = {
     'reconnect_delay': 0.2,         # s, first reconnect attempt after a hardware fault
     'reconnect_max_delay': 5.0,     # s, cap of the exponential backoff
     'sim_truth_rate': 50.0,         # Hz, rate of sim/sections and sim/tip_pose
-    'convection_coefficient': CONVECTION_COEFFICIENT,
-    'density': NITI_DENSITY,
-    'specific_heat': NITI_SPECIFIC_HEAT,
 }
+# keys of the ``driver`` block that override the material's constants in the overheat guard's
+# estimate (kg/m^3, J/(kg K), W/(m^2 K)); no default
+THERMAL_OVERRIDE_KEYS = THERMAL_KEYS
 
 # ATBR §II-D: zones are heated for 5 s (shapes) to 10 s (identification); more than 15 s of
 # continuous current through one zone is not part of any documented use.
@@ -115,9 +111,10 @@ def driver_defaults(description: Any) -> dict[str, Any]:
     for key, value in description.block('driver').items():
         if key in DESCRIPTION_LIMIT_KEYS:
             continue
-        if key not in DEFAULTS:
+        if key not in DEFAULTS and key not in THERMAL_OVERRIDE_KEYS:
+            known = sorted([*DEFAULTS, *THERMAL_OVERRIDE_KEYS]) + list(DESCRIPTION_LIMIT_KEYS)
             raise DriverConfigError(f'robot {description.id!r}: driver.{key}: unknown key '
-                                    f'(known: {sorted(DEFAULTS) + list(DESCRIPTION_LIMIT_KEYS)})')
+                                    f'(known: {known})')
         out[key] = _positive(f'driver.{key}', value,
                              allow_zero=key in ('sensing_current', 'max_on_time'))
     return out
@@ -376,16 +373,18 @@ class WireThermal:
 
 
 def material_thermal_constants(description: Any) -> dict[str, float]:
-    """Density, specific heat and convection coefficient of the description's ``material``
-    block as the physics reads them (sma_sim_hw.parameters), so that the guard's estimate and
-    a calibrated description agree; ``{}`` if the block cannot be read."""
-    try:
-        from sma_sim_hw.parameters import load_material
-        mat = load_material(description)
-    except (ImportError, ValueError):
-        return {}
-    return {'density': mat.density, 'specific_heat': mat.specific_heat,
-            'convection_coefficient': mat.convection_coefficient}
+    """Density [kg/m^3], specific heat [J/(kg K)] and convection coefficient [W/(m^2 K)] of
+    the description's material (the ``material`` block, as the physics reads it), so that the
+    guard's estimate and a calibrated description agree.
+
+    Raises
+    ------
+    sma_description.MaterialError
+        If the description has no ``material`` block (a bad value in it is refused when the
+        description is loaded); never a fallback.
+    """
+    mat = require_material(description, "the driver's overheat guard")
+    return {key: float(getattr(mat, key)) for key in THERMAL_KEYS}
 
 
 def wire_thermal_models(description: Any, defaults: Mapping[str, Any] | None = None,
@@ -396,15 +395,22 @@ def wire_thermal_models(description: Any, defaults: Mapping[str, Any] | None = N
     conductance :data:`GUARD_CONVECTION_SHARE` * h * strands * pi d * length (the estimate runs
     hotter than the wire); nominal resistance of the whole wire (legs in
     series) resistivity * strands * length / (pi d^2 / 4). The constants come from the
-    description's ``material`` block (as the physics reads it), overridden by the ``driver``
-    block. Tendril zones (no diameter) get NaN:
-    the on-time rule guards them instead.
+    description's material (:func:`material_thermal_constants`), each overridden by the same
+    key of ``defaults`` (:func:`driver_defaults`: the description's ``driver`` block) when
+    given there. Tendril zones (no diameter) get NaN: the on-time rule guards them instead.
+
+    Raises
+    ------
+    sma_description.MaterialError
+        If a wire has geometry, a constant is not overridden and the description has no
+        ``material`` block.
     """
-    d = dict(DEFAULTS if defaults is None else defaults)
-    d.update(material_thermal_constants(description))
-    if defaults is not None:
-        d.update({k: defaults[k] for k in ('density', 'specific_heat', 'convection_coefficient')
-                  if k in description.block('driver')})
+    given = {k: float(defaults[k]) for k in THERMAL_OVERRIDE_KEYS
+             if defaults is not None and k in defaults}
+    geometric = any(w.diameter > 0.0 and w.length > 0.0 for w in description.wires)
+    d = dict(given)
+    if geometric and len(given) < len(THERMAL_OVERRIDE_KEYS):
+        d = {**material_thermal_constants(description), **given}
     out = []
     for w in description.wires:
         if w.diameter <= 0.0 or w.length <= 0.0:
@@ -413,8 +419,8 @@ def wire_thermal_models(description: Any, defaults: Mapping[str, Any] | None = N
         area = math.pi * w.diameter ** 2 / 4.0
         wire_length = w.strands * w.length
         out.append(WireThermal(
-            heat_capacity=float(d['density']) * area * wire_length * float(d['specific_heat']),
-            conductance=GUARD_CONVECTION_SHARE * float(d['convection_coefficient'])
+            heat_capacity=d['density'] * area * wire_length * d['specific_heat'],
+            conductance=GUARD_CONVECTION_SHARE * d['convection_coefficient']
             * math.pi * w.diameter * wire_length,
             nominal_resistance=NITI_RESISTIVITY * wire_length / area))
     return tuple(out)

@@ -42,11 +42,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from sma_kinematics.errors import RobotDescriptionError
+from sma_description.errors import RobotDescriptionError
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
 from sma_kinematics.parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles,
                                        robot_hardware_id)
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, init_ros, make_executor,
                                     set_thread_priority, spin_until_stopped)
 from sma_kinematics.transforms import tip_transform

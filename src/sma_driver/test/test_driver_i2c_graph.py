@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 _spec = importlib.util.spec_from_file_location(

@@ -19,7 +19,7 @@ from typing import Iterator
 
 import numpy as np
 import pytest
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.avr_board import board_command
 from sma_sim_hw.robot_sim import RobotSim
 

@@ -10,7 +10,7 @@ import pytest
 from sma_driver.backends.base import Backend, HealthLevel
 from sma_driver.backends.i2c import I2cBackend, calibration_value, nice_current_lsb
 from sma_driver.errors import BackendError, CommandRejected
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 
 @pytest.fixture(scope='module')
@@ -383,7 +383,7 @@ def test_wrong_chip_type_is_refused_at_open(goergen):
 
 def _with_driver_block(block):
     import yaml
-    from sma_kinematics.robot_description import parse_robot_description, robot_description_path
+    from sma_description import parse_robot_description, robot_description_path
 
     raw = yaml.safe_load(robot_description_path('goergen_3wire').read_text())
     raw['driver'] = block

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from sma_driver.backends.i2c import I2cBackend
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.i2c import BusClock, DacChannel, I2cRig
 
 LOOP_PERIOD = 5e-3          # s, the driver's 200 Hz

@@ -16,8 +16,8 @@ from sma_driver.errors import CommandRejected, DriverConfigError
 from sma_driver.safety import (AMBIENT_FLOOR, ON_MARGIN, RESET_MARGIN, EStopLatch,
                                SafetySupervisor, ThermalGuard, Watchdog, check_relay_topology,
                                clamp, steady_safe_current, validate_command)
-from sma_kinematics.errors import RobotDescriptionError
-from sma_kinematics.robot_description import load_robot, parse_robot_description
+from sma_description import load_robot, parse_robot_description
+from sma_description.errors import MaterialError, RobotDescriptionError
 
 
 @pytest.fixture(scope='module')
@@ -278,6 +278,51 @@ def test_thermal_constants_from_geometry(goergen):
     assert math.isnan(tendril.heat_capacity)
 
 
+def test_thermal_constants_are_the_robot_files_h_never_a_default(goergen):
+    """goergen_3wire says h = 250 W/(m^2 K): the guard's conductance is built from it."""
+    (m, *_), d = wire_thermal_models(goergen), 150e-6
+    assert material_thermal_constants(goergen) == {
+        'density': 6450.0, 'specific_heat': 837.0, 'convection_coefficient': 250.0}
+    np.testing.assert_allclose(m.conductance, 0.8 * 250.0 * math.pi * d * 0.1, rtol=1e-12)
+
+
+def _without_material(description):
+    import yaml
+    raw = yaml.safe_load(open(description.source))
+    del raw['material']
+    return raw
+
+
+def test_thermal_constants_without_material_block_are_an_error_not_a_fallback(goergen):
+    bare = parse_robot_description(_without_material(goergen), source='bare.yaml')
+    with pytest.raises(MaterialError, match="'bare.yaml': material: missing: the driver's "
+                                            "overheat guard needs it"):
+        wire_thermal_models(bare, driver_defaults(bare))
+
+
+def test_driver_block_may_give_the_guard_constants_instead(goergen):
+    raw = _without_material(goergen)
+    raw['driver'] = {'density': 6000.0, 'specific_heat': 800.0, 'convection_coefficient': 90.0}
+    d = parse_robot_description(raw)
+    (m, *_) = wire_thermal_models(d, driver_defaults(d))
+    np.testing.assert_allclose(m.conductance, 0.8 * 90.0 * math.pi * 150e-6 * 0.1, rtol=1e-12)
+    np.testing.assert_allclose(m.heat_capacity,
+                               6000.0 * math.pi * 150e-6 ** 2 / 4 * 0.1 * 800.0, rtol=1e-12)
+
+
+def test_driver_block_overrides_one_constant_of_the_material(goergen):
+    d = with_driver_block(goergen, {'convection_coefficient': 120.0})
+    (m, *_) = wire_thermal_models(d, driver_defaults(d))
+    np.testing.assert_allclose(m.conductance, 0.8 * 120.0 * math.pi * 150e-6 * 0.1, rtol=1e-12)
+    np.testing.assert_allclose(m.heat_capacity,
+                               6450.0 * math.pi * 150e-6 ** 2 / 4 * 0.1 * 837.0, rtol=1e-12)
+
+
+def test_tendril_needs_no_material(tendril):
+    assert all(math.isnan(m.heat_capacity)
+               for m in wire_thermal_models(tendril, driver_defaults(tendril)))
+
+
 def test_thermal_estimate_matches_first_order_solution():
     model = WireThermal(heat_capacity=0.01, conductance=0.005, nominal_resistance=5.0)
     guard = ThermalGuard([model], 293.15, 1e6)
@@ -500,7 +545,7 @@ def test_config_cross_rules_name_both_values(goergen):
 
 
 def test_driver_block_overrides_defaults_and_unknown_keys_fail(goergen):
-    from sma_kinematics.robot_description import parse_robot_description
+    from sma_description import parse_robot_description
     import yaml
     raw = yaml.safe_load(open(goergen.source))
     raw['driver'] = {'sensing_current': 0.03}

@@ -11,7 +11,7 @@ from sma_driver.backends import BACKENDS, backend_class, create_backend
 from sma_driver.backends.base import Backend, HealthLevel, Sample
 from sma_driver.backends.sim import SimBackend
 from sma_driver.errors import BackendError, BackendUnavailable, DriverConfigError
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 
 @pytest.fixture(params=['lazy', 'thread'])

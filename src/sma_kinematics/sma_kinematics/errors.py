@@ -1,10 +1,15 @@
-"""Exceptions of sma_kinematics; each subclasses a built-in so callers can catch the built-in."""
+"""Exceptions of sma_kinematics; each subclasses a built-in so callers can catch the built-in.
+
+``RobotDescriptionError`` moved to :mod:`sma_description.errors`; the name is still found here
+for one release (with a ``DeprecationWarning``).
+"""
 
 from __future__ import annotations
 
+import warnings
+from typing import Any
 
-class RobotDescriptionError(ValueError):
-    """A robot description is missing, malformed or inconsistent; the message names the field."""
+__all__ = ['UnreachableError', 'ConfigurationError', 'InconsistentStrainsError', 'DesignError']
 
 
 class UnreachableError(ValueError):
@@ -21,3 +26,12 @@ class InconsistentStrainsError(ValueError):
 
 class DesignError(ValueError):
     """Physically impossible inputs of the design calculator (the message quotes the value)."""
+
+
+def __getattr__(name: str) -> Any:
+    if name == 'RobotDescriptionError':
+        warnings.warn('sma_kinematics.errors.RobotDescriptionError is deprecated: import it '
+                      'from sma_description', DeprecationWarning, stacklevel=2)
+        from sma_description.errors import RobotDescriptionError
+        return RobotDescriptionError
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

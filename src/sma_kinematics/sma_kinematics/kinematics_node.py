@@ -60,9 +60,10 @@ from rcl_interfaces.msg import ParameterType, SetParametersResult
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
+from sma_description.errors import RobotDescriptionError
+from sma_description import DEFAULT_ROBOT, RobotDescription, load_robot
 
 from .arc import Arc
-from .errors import RobotDescriptionError
 from .mappings import StrainSolver
 from .markers import MarkerBuilder
 from .messages import (REJECT_REASONS, InputRejected, PathBuffer, PoseBuffer, SectionsBuffer,
@@ -70,7 +71,6 @@ from .messages import (REJECT_REASONS, InputRejected, PathBuffer, PoseBuffer, Se
 from .parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles, robot_hardware_id,
                          status_name)
 from .parameters import descriptor as _descriptor
-from .robot_description import DEFAULT_ROBOT, RobotDescription, load_robot
 from .runtime import EXECUTORS, run_node
 from .serialized import SerializedMessage
 from .transforms import robot_transforms, sample_backbone

@@ -32,9 +32,9 @@ from numpy.typing import NDArray
 from geometry_msgs.msg import Point
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
+from sma_description import RobotDescription
 
 from .messages import poses_from_transforms
-from .robot_description import RobotDescription
 from .transforms import arc_transform, section_bases
 
 HELIX_POINTS_PER_TURN = 24

@@ -19,11 +19,11 @@ from typing import Mapping
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull
+from sma_description import RobotDescription, parse_robot_description
 
 from .errors import ConfigurationError
 from .errors import UnreachableError
 from .inverse import JointLimits, default_limits, solve_ik
-from .robot_description import RobotDescription, parse_robot_description
 from .transforms import robot_transforms
 
 __all__ = ['sample_workspace', 'voxel_volume', 'hull_volume', 'reachable_volume',

@@ -11,7 +11,7 @@ from sma_kinematics.arc import Arc
 from sma_kinematics.errors import UnreachableError
 from sma_kinematics.inverse import (default_limits, from_joints, position_jacobian,
                                     single_section_ik, solve_ik, to_joints)
-from sma_kinematics.robot_description import load_robot, parse_robot_description
+from sma_description import load_robot, parse_robot_description
 from sma_kinematics.transforms import arc_transform, tip_transform
 
 

@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import tip_transform
 
 TIP_ATOL = 1e-6        # m, tip position against tip_transform of the chosen arcs

@@ -26,7 +26,7 @@ from visualization_msgs.msg import MarkerArray
 from sma_kinematics.arc import Arc
 from sma_kinematics.kinematics_node import KinematicsNode
 from sma_kinematics.mappings import wire_strains
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import tip_transform
 
 DOMAIN_ID = 117          # below the graph tests' range, not used by any process

@@ -17,7 +17,7 @@ from sma_kinematics.messages import (InputRejected, PathBuffer, PoseBuffer, Sect
                                      WireStrainDecoder, poses_from_transforms,
                                      quaternion_from_matrix,
                                      quaternions_from_matrices, section_joint_names)
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import robot_transforms, sample_backbone
 
 IDS = ('w1', 'w2', 'w3')

@@ -12,7 +12,7 @@ from rclpy.parameter import Parameter
 
 from rcl_interfaces.msg import ParameterType
 
-from sma_kinematics.errors import RobotDescriptionError
+from sma_description.errors import RobotDescriptionError
 from sma_kinematics.kinematics_node import KinematicsNode
 
 

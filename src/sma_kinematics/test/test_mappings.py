@@ -9,7 +9,7 @@ from sma_kinematics.arc import Arc
 from sma_kinematics.errors import ConfigurationError, InconsistentStrainsError
 from sma_kinematics.mappings import (arc_from_three_lengths, arcs_from_strains,
                                      wire_path_length, wire_strains)
-from sma_kinematics.robot_description import SHIPPED_ROBOTS, load_robot
+from sma_description import SHIPPED_ROBOTS, load_robot
 from sma_kinematics.transforms import arc_transform
 
 

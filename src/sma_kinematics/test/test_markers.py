@@ -13,7 +13,7 @@ from visualization_msgs.msg import Marker
 from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
 from sma_kinematics.markers import MarkerBuilder
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import arc_transform, robot_transforms, section_bases
 
 ATOL = 1e-12   # m

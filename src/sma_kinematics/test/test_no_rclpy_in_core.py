@@ -44,7 +44,8 @@ def core_modules() -> list[str]:
 def test_core_modules_are_discovered():
     mods = core_modules()
     for expected in ('sma_kinematics.transforms', 'sma_kinematics.mappings',
-                     'sma_kinematics.design', 'sma_kinematics.robot_description'):
+                     'sma_kinematics.design', 'sma_description.loader',
+                     'sma_description.material'):
         assert expected in mods
     assert 'sma_kinematics.kinematics_node' not in mods
 

@@ -21,7 +21,7 @@ from sma_kinematics.arc import Arc
 from sma_kinematics.mappings import wire_strains
 from sma_kinematics.markers import MarkerBuilder
 from sma_kinematics.messages import PathBuffer
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.serialized import SerializedMessage
 from sma_kinematics.transforms import robot_transforms, sample_backbone
 

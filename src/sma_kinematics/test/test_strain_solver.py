@@ -19,8 +19,7 @@ from sma_kinematics.arc import Arc
 from sma_kinematics.errors import ConfigurationError, InconsistentStrainsError
 from sma_kinematics.mappings import (StrainSolver, arcs_from_strains, strain_solver,
                                      wire_geometry, wire_strains)
-from sma_kinematics.robot_description import (SHIPPED_ROBOTS, load_robot,
-                                              robot_description_path)
+from sma_description import SHIPPED_ROBOTS, load_robot, robot_description_path
 
 RTOL = ATOL = 1e-12
 

@@ -8,7 +8,7 @@ from scipy.linalg import expm
 
 from sma_kinematics.arc import Arc
 from sma_kinematics.errors import ConfigurationError
-from sma_kinematics.robot_description import SHIPPED_ROBOTS, load_robot
+from sma_description import SHIPPED_ROBOTS, load_robot
 from sma_kinematics.transforms import (arc_transform, robot_transforms, sample_backbone,
                                        straight_transform, tip_transform)
 

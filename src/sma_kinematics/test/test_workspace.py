@@ -10,7 +10,7 @@ import pytest
 from sma_kinematics.arc import Arc
 from sma_kinematics.errors import ConfigurationError
 from sma_kinematics.inverse import JointLimits, solve_ik
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import tip_transform
 from sma_kinematics.workspace import (compare_section_counts, hull_volume, reachable_volume,
                                       sample_workspace, spatial_robot, voxel_volume)

@@ -102,7 +102,7 @@ def board_command(kind: str, link: Path, *args: str) -> list[str]:
         return [sys.executable, '-m', 'sma_sim_hw.virtual_board', '--link', str(link), *args]
     if kind != 'image':
         raise ValueError(f"board kind must be 'emulator' or 'image', got {kind!r}")
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     robot = args[args.index('--robot') + 1] if '--robot' in args else 'goergen_3wire'
     mcu = 'atmega328p' if len(load_robot(robot).wires) <= MCU_CHANNELS['atmega328p'] \
@@ -321,7 +321,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.supply_volts is not None and not 0.0 < args.supply_volts <= 60.0:
         parser.error(f'--supply-volts must be in (0, 60] V, got {args.supply_volts!r}')
 
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
     from sma_kinematics.runtime import StopSignals
 
     from .robot_sim import RobotSim

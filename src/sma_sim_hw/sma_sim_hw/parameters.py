@@ -1,55 +1,28 @@
-"""Physics parameters of a robot, read from the ``material:`` and ``physics:`` blocks.
+"""Simulation parameters of a robot, read from the ``physics:`` block.
 
 Every key is SI (temperatures in K). A key missing from the robot description takes the
-default below; a key that is present is validated (finite, in range) and an unknown key is an
-error, so that a typo cannot silently fall back to a default.
+default below (the simulated electronics and environment: ADC resolution and noise, ambient,
+integration step); a key that is present is validated (finite, in range) and an unknown key is
+an error, so that a typo cannot silently fall back to a default.
 
-Defaults and sources
---------------------
-The defaults describe a generic 150 um NiTi actuator wire in still air: density and specific
-heat from the fish paper's Table A1 (0.2 kcal/(kg K) = 837 J/(kg K)) and the usual NiTi
-datasheet density; transformation temperatures, stress coefficients C_A, C_M and the moduli
-E_A, E_M from Table A1 (68/78/52/42 degC, 10.3 MPa/K, 75/28 GPa). The convection coefficient
-and the resistivities are calibrated per robot (see the robot YAML files and
-``src/sma_sim_hw/README.md``).
+The wire's material (``material:`` block) is the robot description's
+(:mod:`sma_description.material`, shared with the driver's overheat guard): it has no
+defaults. ``Material`` and ``load_material`` are still found here for one release (with a
+``DeprecationWarning``).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, fields
 from typing import Any, Mapping
 
+from sma_description.material import CELSIUS
+
 from .errors import ParameterError
 
-__all__ = ['Material', 'Physics', 'load_material', 'load_physics', 'CELSIUS']
-
-CELSIUS = 273.15
-
-
-@dataclass(frozen=True)
-class Material:
-    """SMA wire material (one set per robot; SI units, temperatures in K)."""
-
-    density: float = 6450.0                       # kg/m^3, NiTi datasheet
-    specific_heat: float = 837.0                  # J/(kg K), Table A1 (0.2 kcal/(kg degC))
-    convection_coefficient: float = 150.0         # W/(m^2 K), Table A1 h_c
-    austenite_start: float = CELSIUS + 68.0       # K, Table A1 A_s
-    austenite_finish: float = CELSIUS + 78.0      # K, Table A1 A_f
-    martensite_start: float = CELSIUS + 52.0      # K, Table A1 M_s
-    martensite_finish: float = CELSIUS + 42.0     # K, Table A1 M_f
-    stress_coefficient_austenite: float = 10.3e6  # Pa/K, Table A1 C_A
-    stress_coefficient_martensite: float = 10.3e6  # Pa/K, Table A1 C_M
-    austenite_modulus: float = 75.0e9             # Pa, Table A1 E_A
-    martensite_modulus: float = 28.0e9            # Pa, Table A1 E_M
-    transformation_strain: float = 0.04           # 1, eps_T (maximum recoverable strain)
-    detwinning_stress: float = 5.0e6              # Pa, stress of the detwinning plateau
-    resistivity_martensite: float = 1.2e-6        # Ohm m at reference_temperature
-    resistivity_austenite: float = 1.2e-6         # Ohm m at reference_temperature
-    resistivity_tc_martensite: float = 0.0        # 1/K, temperature coefficient
-    resistivity_tc_austenite: float = 0.0         # 1/K
-    resistivity_mixing_exponent: float = 1.0      # 1, n of the austenite weight (1 - xi)^n
-    reference_temperature: float = CELSIUS + 20.0  # K, where the resistivities are given
+__all__ = ['Physics', 'load_physics', 'CELSIUS']
 
 
 @dataclass(frozen=True)
@@ -75,12 +48,7 @@ class Physics:
 
 _LIMITS: dict[str, tuple[float, float]] = {
     'damping_ratio': (0.0, 100.0),
-    'transformation_strain': (1e-4, 0.1),
     'voltage_offset': (-10.0, 10.0),
-    'resistivity_tc_martensite': (-1e-2, 1e-2),
-    'resistivity_tc_austenite': (-1e-2, 1e-2),
-    'resistivity_mixing_exponent': (1.0, 4.0),
-    'detwinning_stress': (0.0, 1e9),
     'voltage_noise': (0.0, 10.0),
     'current_noise': (0.0, 10.0),
     'voltage_lsb': (0.0, 10.0),
@@ -108,18 +76,17 @@ def _build(cls: type, block: Mapping[str, Any], name: str) -> Any:
     return cls(**values)
 
 
-def load_material(description) -> Material:
-    """The :class:`Material` of a robot description's ``material:`` block."""
-    mat = _build(Material, description.block('material'), 'material')
-    if not (mat.martensite_finish < mat.martensite_start and
-            mat.austenite_start < mat.austenite_finish):
-        raise ParameterError(
-            'material: need martensite_finish < martensite_start and austenite_start < '
-            f'austenite_finish, got M_f={mat.martensite_finish!r}, M_s={mat.martensite_start!r},'
-            f' A_s={mat.austenite_start!r}, A_f={mat.austenite_finish!r}')
-    return mat
-
-
 def load_physics(description) -> Physics:
     """The :class:`Physics` of a robot description's ``physics:`` block."""
     return _build(Physics, description.block('physics'), 'physics')
+
+
+def __getattr__(name: str) -> Any:
+    if name in ('Material', 'load_material'):
+        warnings.warn(f'sma_sim_hw.parameters.{name} is deprecated: use sma_description.Material '
+                      f'and sma_description.require_material', DeprecationWarning, stacklevel=2)
+        from sma_description.material import Material, require_material
+        if name == 'Material':
+            return Material
+        return lambda description: require_material(description, 'the physics')
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

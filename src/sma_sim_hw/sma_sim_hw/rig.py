@@ -143,7 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m sma_sim_hw.rig`` / ``ros2 run sma_sim_hw rig``."""
     parser = _parser()
     args = parser.parse_args(argv)
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     try:
         description = load_robot(args.robot)

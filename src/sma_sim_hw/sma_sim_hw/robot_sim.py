@@ -13,12 +13,13 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sma_kinematics.arc import Arc
+from sma_description.material import require_material
 from sma_kinematics.mappings import arcs_from_strains
 
 from .backbone import BackboneModel
 from .errors import SimulationError, UnknownWireError
 from .measurement import MeasurementModel
-from .parameters import load_material, load_physics
+from .parameters import load_physics
 from .tendril import TendrilModel
 from .types import Measurement, SimTruth
 from .wire import WireBank
@@ -34,20 +35,22 @@ class RobotSim:
     Parameters
     ----------
     description : RobotDescription
-        The robot (``sma_kinematics.robot_description.load_robot``); its ``material:`` and
-        ``physics:`` blocks give the parameters (:mod:`sma_sim_hw.parameters`).
+        The robot (``sma_description.load_robot``); its material (``material:`` block,
+        :class:`sma_description.Material`) and its ``physics:`` block
+        (:mod:`sma_sim_hw.parameters`) give the parameters.
     seed : int
         Seed of the measurement noise.
 
     Raises
     ------
     ParameterError
-        If a physics or material parameter is bad.
+        If a physics parameter is bad.
+    sma_description.MaterialError
+        If the robot has wire-driven sections but no ``material:`` block.
     """
 
     def __init__(self, description, *, seed: int = 0) -> None:
         self.description = description
-        self.material = load_material(description)
         self.physics = load_physics(description)
         self.wire_ids: tuple[str, ...] = tuple(description.wire_ids)
         n = len(self.wire_ids)
@@ -62,6 +65,9 @@ class RobotSim:
         self._backbone = None
         self._wire_list = [int(j) for j in self._wire_idx]
         self._zone_list = [int(j) for j in self._zone_idx]
+        #: the wires' material (None for a robot without wire-driven sections)
+        self.material = (require_material(description, 'the physics') if self._wire_list
+                         else None)
         if self._wire_list:
             wires = [description.wires[j] for j in self._wire_list]
             self._wires = WireBank(wires, self.material, p.ambient_temperature,

@@ -675,7 +675,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
 
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     from .robot_sim import RobotSim
 

@@ -23,9 +23,9 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from sma_description.material import Material
 
 from .constitutive import recover_transformation_strain, stress_update
-from .parameters import Material
 from .phase import TINY, cooling_shape, heating_shape, solve_forward, solve_reverse
 from .resistance import resistivity, wire_resistance
 from .thermal import thermal_step
@@ -38,7 +38,7 @@ class WireBank:
 
     Parameters
     ----------
-    wires : sequence of sma_kinematics.robot_description.Wire
+    wires : sequence of sma_description.Wire
         The wires (diameter, length, strands, prestrain are used).
     material : Material
     ambient : float

@@ -15,7 +15,7 @@ import pytest
 import yaml
 from scipy.optimize import curve_fit
 from sma_kinematics.mappings import wire_path_length
-from sma_kinematics.robot_description import load_robot, parse_robot_description
+from sma_description import load_robot, parse_robot_description
 from sma_sim_hw.robot_sim import RobotSim
 
 DT = 2e-3

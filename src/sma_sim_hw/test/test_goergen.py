@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from sma_kinematics.mappings import wire_path_length
-from sma_kinematics.robot_description import load_robot, parse_robot_description
+from sma_description import load_robot, parse_robot_description
 from sma_sim_hw.robot_sim import RobotSim
 
 HEAT = 0.45          # A: well above the SAES wire's A_f under the working stress

@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.i2c import BusClock, I2cConfigError, I2cRig, default_wiring
 from sma_sim_hw.robot_sim import RobotSim
 

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 import yaml
 from hypothesis import example, given, settings, strategies as st
-from sma_kinematics.robot_description import load_robot, parse_robot_description
-from sma_sim_hw.parameters import load_material, load_physics
+from sma_description import load_robot, parse_robot_description, require_material
+from sma_sim_hw.parameters import load_physics
 from sma_sim_hw.phase import cooling_shape, heating_shape, solve_forward, solve_reverse
 from sma_sim_hw.robot_sim import RobotSim
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-MAT = load_material(load_robot('fish_3segment'))
+MAT = load_robot('fish_3segment').material
 A_S, A_F = MAT.austenite_start, MAT.austenite_finish
 M_S, M_F = MAT.martensite_start, MAT.martensite_finish
 OLD_FISH = Path(__file__).parent / 'config' / 'fish_mockup.yaml'
@@ -148,7 +148,7 @@ def test_no_step_changes_xi_faster_than_the_kinetics_allow(
     the stress feedback only slows a transformation, so a step moves xi no further than the
     stress-free kinetics would for its change of temperature and imposed strain."""
     d = old_fish_mockup() if robot == 'old_mockup' else load_robot(robot)
-    m, p = load_material(d), load_physics(d)
+    m, p = require_material(d, 'the test'), load_physics(d)
     slope = math.pi / 2 / min(m.austenite_finish - m.austenite_start,
                               m.martensite_start - m.martensite_finish)
     c_min = min(m.stress_coefficient_austenite, m.stress_coefficient_martensite)

@@ -8,7 +8,7 @@ import subprocess
 import sys
 
 import pytest
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.rig import main, parse_current, run_rig
 
 

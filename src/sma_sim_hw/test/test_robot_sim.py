@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 from sma_kinematics.mappings import wire_path_length, wire_strains
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.errors import SimulationError, UnknownWireError
 from sma_sim_hw.robot_sim import RobotSim
 
@@ -141,11 +141,11 @@ def test_resistivity_mixture_end_points_and_weight():
 @pytest.mark.parametrize('value', [0.5, 5.0, float('nan'), 'two'])
 def test_bad_mixing_exponent_is_rejected_with_its_value(value):
     import yaml
-    from sma_kinematics.robot_description import parse_robot_description
-    from sma_sim_hw.errors import ParameterError
+    from sma_description import parse_robot_description
+    from sma_description.errors import MaterialError
 
     raw = yaml.safe_load((Path(__file__).parent / 'config' / 'fish_mockup.yaml').read_text())
     raw['material'] = dict(load_robot('fish_3segment').block('material'),
                            resistivity_mixing_exponent=value)
-    with pytest.raises(ParameterError, match=repr(value) if value == value else 'nan'):
+    with pytest.raises(MaterialError, match=repr(value) if value == value else 'nan'):
         RobotSim(parse_robot_description(raw, source='bad'))

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_kinematics.transforms import tip_transform
 from sma_sim_hw.robot_sim import RobotSim
 

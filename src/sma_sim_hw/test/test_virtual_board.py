@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import serial
 from hypothesis import HealthCheck, given, settings, strategies as st
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 from sma_sim_hw import board_protocol as bp
 from sma_sim_hw.link import LinkConfig, LinkModel

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 
 from sma_sim_hw import board_protocol as bp
 from sma_sim_hw.robot_sim import RobotSim

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from sma_kinematics.errors import RobotDescriptionError
-from sma_kinematics.robot_description import (SHIPPED_ROBOTS, load_robot,
-                                              parse_robot_description, robot_description_path)
+from sma_description import (SHIPPED_ROBOTS, load_robot, parse_robot_description,
+                             robot_description_path)
+from sma_description.errors import RobotDescriptionError
 
 
 def test_goergen_ids_order_and_geometry():
