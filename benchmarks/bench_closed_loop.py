@@ -123,7 +123,7 @@ class Observer:
 def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from sma_kinematics.runtime import set_thread_priority
+    from sma_common import set_thread_priority
     from sensor_msgs.msg import JointState
 
     log_dir = Path(args.log_dir)

@@ -193,7 +193,7 @@ def relay_node() -> int:
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
-    from sma_kinematics.runtime import freeze_heap, make_executor
+    from sma_common import freeze_heap, make_executor
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('sma_kinematics')

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>sma_description</exec_depend>
+  <exec_depend>sma_common</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

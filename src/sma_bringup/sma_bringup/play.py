@@ -28,7 +28,7 @@ from sma_bringup.bag.errors import BagError, MessageDefinitionError
 from sma_bringup.bag.reader import BagReader
 from sma_bringup.bag.schedule import PlaybackSchedule
 from sma_bringup.record import split_ros_args
-from sma_kinematics.runtime import StopSignals
+from sma_common import StopSignals
 
 PROG = 'play'
 #: After a publisher sees its subscribers, the subscribers' side of the DDS match may still be

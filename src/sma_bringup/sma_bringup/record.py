@@ -27,7 +27,7 @@ from typing import Any, Sequence
 from sma_bringup.bag import qos as bq
 from sma_bringup.bag.errors import BagError
 from sma_bringup.bag.writer import DEFAULT_PRESET, PRESETS, BagWriter
-from sma_kinematics.runtime import StopSignals
+from sma_common import StopSignals
 
 PROG = 'record'
 #: Subscription history depth: big enough to ride out a chunk compression on the writer.

@@ -30,26 +30,23 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
-import rclpy
 from rclpy.exceptions import ParameterException
 
 from sma_bringup.sim import params_file_for
+from sma_common import EXECUTORS, EXIT_BAD_CONFIG, THREAD_PRIORITY_RANGE, NodeHooks, run_nodes
 from sma_control.controller_main import executor_failed, serve_autotune
 from sma_control.controller_node import ControllerNode
 from sma_control.errors import ControlError
-from sma_driver.driver_node import DriverNode, autostart
-from sma_driver.errors import DriverConfigError
-from sma_description.errors import RobotDescriptionError
-from sma_kinematics.kinematics_node import KinematicsNode
 from sma_description import DEFAULT_ROBOT, SHIPPED_ROBOTS
-from sma_kinematics.runtime import (EXECUTORS, THREAD_PRIORITY_RANGE, StopSignals, freeze_heap,
-                                    init_ros, make_executor, set_thread_priority,
-                                    spin_until_stopped)
+from sma_description.errors import RobotDescriptionError
+from sma_driver.driver_node import PROCESS_HOOKS as DRIVER_HOOKS
+from sma_driver.driver_node import DriverNode
+from sma_driver.errors import DriverConfigError
+from sma_kinematics.kinematics_node import KinematicsNode
 
 PROG = 'robot'
-EXIT_BAD_CONFIG = 2
 #: what a node's constructor raises for a bad robot, parameter or calibration
 CONFIG_ERRORS = (RobotDescriptionError, DriverConfigError, ControlError, ParameterException,
                  KeyError, ValueError, TypeError)
@@ -100,63 +97,36 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'{PROG}: error: parameter file {str(params)!r} not found', file=sys.stderr)
         return EXIT_BAD_CONFIG
     args = [PROG, *ros_arguments(opts.robot, params, argv[split:])]
-    with StopSignals() as stop:
-        if not init_ros(PROG, args):
-            return EXIT_BAD_CONFIG
-        return _run(stop, opts)
+    return run_nodes(PROG, args, [(DriverNode, DRIVER_HOOKS),
+                                  (ControllerNode, CONTROLLER_HOOKS),
+                                  (KinematicsNode, NodeHooks())],
+                     CONFIG_ERRORS, opts.executor, opts.thread_priority,
+                     announce=lambda nodes: _announce(nodes, opts.executor))
 
 
-def _run(stop: StopSignals, opts: argparse.Namespace) -> int:
-    """Create the three nodes, spin them until ``stop`` is set; the exit code."""
-    nodes: list[Any] = []
-    driver = controller = helper = executor = None
-    try:
-        try:
-            driver = DriverNode()
-            nodes.append(driver)
-            controller = ControllerNode()
-            nodes.append(controller)
-            nodes.append(KinematicsNode())
-        except CONFIG_ERRORS as exc:
-            text = ' '.join(str(exc).split())
-            print(f'{PROG}: error: {text}', file=sys.stderr, flush=True)
-            return EXIT_BAD_CONFIG
-        error = autostart(driver, stop)
-        if error:
-            print(f'{PROG}: error: {error}'.splitlines()[0], file=sys.stderr)
-            return EXIT_BAD_CONFIG
-        executor = make_executor(opts.executor)
-        for node in nodes:
-            executor.add_node(node)
-        helper = serve_autotune(controller)
-        set_thread_priority(opts.thread_priority, driver.get_logger())
-        freeze_heap()
-        driver.get_logger().info(
-            f'{PROG}: {", ".join(n.get_fully_qualified_name() for n in nodes)} in one process '
-            f'({opts.executor} executor)')
-        # the callbacks guard themselves; what escapes is counted, and the controller commands
-        # zero until its next step, as in its own process
-        spin_until_stopped(executor, stop,
-                           on_error=lambda exc: executor_failed(controller, exc))
-    finally:
-        if helper is not None:
-            helper[1].shutdown(timeout_sec=1.0)
-            helper[0].destroy_node()
-        if controller is not None and executor is not None:
-            try:
-                controller.command_zero()
-            except Exception:      # the context may already be gone (external shutdown)
-                pass
-        if driver is not None:
-            driver.release_hardware()
-        if executor is not None:
-            # before the nodes and the context go (an executor left to the collector after
-            # them crashed the driver at exit)
-            executor.shutdown(timeout_sec=1.0)
-        for node in reversed(nodes):
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+def _serve_autotune(controller: ControllerNode) -> Callable[[], None]:
+    """The controller's ``~/autotune`` helper (as in its own process); returns its end."""
+    helper, executor = serve_autotune(controller)
+
+    def end() -> None:
+        executor.shutdown(timeout_sec=1.0)
+        helper.destroy_node()
+    return end
+
+
+#: The controller's part of the process, as in its own: the autotune helper beside the main
+#: executor; a callback exception that no guard caught is counted and the controller commands
+#: zero until its next step; at the end it commands zero (before the driver zeroes its channels
+#: and closes its backend).
+CONTROLLER_HOOKS = NodeHooks(attach=_serve_autotune,
+                             make_safe=lambda controller: controller.command_zero(),
+                             on_error=executor_failed)
+
+
+def _announce(nodes: Sequence[Any], executor: str) -> None:
+    nodes[0].get_logger().info(
+        f'{PROG}: {", ".join(n.get_fully_qualified_name() for n in nodes)} in one process '
+        f'({executor} executor)')
 
 
 if __name__ == '__main__':

@@ -113,27 +113,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ScenarioError as exc:
         parser.error(str(exc))
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.signals import SignalHandlerOptions
+    from sma_common import NodeHooks, run_node
 
-    from sma_kinematics.runtime import StopSignals
-
-    with StopSignals() as stop:
-        rclpy.init(args=[PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-        node = None
-        try:
-            node = ScenarioPublisher(scenario, args.wait_for_subscribers, args.exit_at_end,
-                                     args.min_subscribers)
-            while not stop.is_set() and rclpy.ok() and node.exit_code is None:
-                rclpy.spin_once(node, timeout_sec=0.1)
-            return node.exit_code or 0
-        except ExternalShutdownException:
-            return 0
-        finally:
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
+    hooks = NodeHooks(start=lambda node, stop: node.bind_stop(stop),
+                      result=lambda node: node.exit_code or 0)
+    return run_node(PROG, [PROG, *ros_args],
+                    lambda: ScenarioPublisher(scenario, args.wait_for_subscribers,
+                                              args.exit_at_end, args.min_subscribers),
+                    (), 'single', hooks)
 
 
 def _make_node_class():
@@ -153,6 +140,7 @@ def _make_node_class():
             self.wait = wait
             self.exit_at_end = exit_at_end
             self.exit_code: int | None = None
+            self._stop: Any = None
             self.drives = scenario.currents is not None
             if self.drives:
                 self.topic = 'current_command'
@@ -179,6 +167,16 @@ def _make_node_class():
                 f'{f"{scenario.rate:g} Hz" if scenario.rate > 0 else "on change"}; '
                 f'waiting for a subscriber of {self.topic}')
 
+        def bind_stop(self, stop: Any) -> str:
+            """The event that ends the process's spin (set once the scenario is done)."""
+            self._stop = stop
+            return ''
+
+        def _finish(self, code: int) -> None:
+            self.exit_code = code
+            if self._stop is not None:
+                self._stop.set()
+
         def _now(self) -> float:
             return self.get_clock().now().nanoseconds * 1e-9
 
@@ -192,7 +190,7 @@ def _make_node_class():
                 elif now - self.created > self.wait:
                     self.get_logger().error(f'no subscriber of {self.topic} within '
                                             f'{self.wait:g} s')
-                    self.exit_code = 1
+                    self._finish(1)
                     return
                 else:
                     return
@@ -209,7 +207,7 @@ def _make_node_class():
                 if done and self.exit_at_end:
                     self.get_logger().info(f'scenario {self.scenario.name!r} finished after '
                                            f'{t:.1f} s ({self.sent} commands, the last zero)')
-                    self.exit_code = 0
+                    self._finish(0)
                 return
             values = [v for pair in self.scenario.at(t).values() for v in pair]
             if self.scenario.rate > 0 or values != self.last:
@@ -221,7 +219,7 @@ def _make_node_class():
             if t >= self.scenario.duration and self.exit_at_end:
                 self.get_logger().info(f'scenario {self.scenario.name!r} finished after '
                                        f'{t:.1f} s ({self.sent} setpoints)')
-                self.exit_code = 0
+                self._finish(0)
 
     return _ScenarioPublisher
 

@@ -50,7 +50,7 @@ from sma_bringup.runner import (ChildSpec, RunnerError, Supervisor, claim_domain
 from sma_bringup.scenarios import ScenarioError, make_scenario
 from sma_description.errors import RobotDescriptionError
 from sma_description import DEFAULT_ROBOT, SHIPPED_ROBOTS, load_robot
-from sma_kinematics.runtime import StopSignals
+from sma_common import StopSignals
 
 PROG = 'sim'
 READY_TIMEOUT = 60.0          # s per stage; the machine may be loaded

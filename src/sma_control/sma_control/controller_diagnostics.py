@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from sma_kinematics.parameters import status_name
+from sma_common.parameters import status_name
 
 from .autotune import Autotuner
 from .controller_parameters import ControllerSettings

@@ -16,8 +16,8 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from sma_description.errors import RobotDescriptionError
-from sma_kinematics.runtime import (StopSignals, freeze_heap, init_ros, make_executor,
-                                    set_thread_priority, spin_until_stopped)
+from sma_common import (StopSignals, freeze_heap, init_ros, make_executor, set_thread_priority,
+                        spin_until_stopped)
 from std_srvs.srv import Trigger
 
 from .autotune import AUTOTUNE_THREADS

@@ -49,8 +49,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
-from sma_kinematics.parameters import (declare, integers_as_doubles, robot_hardware_id,
-                                       status_name)
+from sma_common.parameters import declare, integers_as_doubles, robot_hardware_id, status_name
 from sma_description import load_robot
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger

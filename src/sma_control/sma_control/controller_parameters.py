@@ -15,8 +15,8 @@ from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from sma_kinematics.parameters import HARDWARE_ID_TEXT, descriptor
-from sma_kinematics.runtime import EXECUTORS, THREAD_PRIORITY_RANGE
+from sma_common.parameters import HARDWARE_ID_TEXT, descriptor
+from sma_common import EXECUTORS, THREAD_PRIORITY_RANGE
 
 from .errors import ControlConfigError
 from .feedforward import TABLE_I_TRIALS, preset_times

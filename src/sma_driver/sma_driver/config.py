@@ -19,7 +19,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import NDArray
 from sma_description.material import THERMAL_KEYS, require_material
-from sma_kinematics.runtime import EXECUTORS, check_thread_priority
+from sma_common import EXECUTORS, check_thread_priority
 
 from .errors import DriverConfigError
 

@@ -5,7 +5,7 @@
 Status names follow diagnostic_updater's convention, the node's fully qualified name and the
 task: ``/sma_driver: driver`` and ``/sma_driver: <wire id>`` (``/robot1/sma_driver: w1`` in a
 namespace); ``hardware_id`` names the robot (the ``hardware_id`` parameter, by default
-``<namespace>/<robot id>``: :func:`sma_kinematics.parameters.robot_hardware_id`). Levels are
+``<namespace>/<robot id>``: :func:`sma_common.parameters.robot_hardware_id`). Levels are
 those of ``diagnostic_msgs/DiagnosticStatus`` (0 OK, 1 WARN, 2 ERROR).
 
 Wire level: ERROR when tripped by the guard, when the backend reports the channel faulty, or
@@ -26,7 +26,7 @@ from typing import Sequence
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from numpy.typing import NDArray
-from sma_kinematics.parameters import status_name
+from sma_common.parameters import status_name
 
 from .backends.base import Health, HealthLevel
 from .safety import SafetyState

@@ -28,27 +28,27 @@ from __future__ import annotations
 import array
 import math
 import sys
+import threading
 import time
 from functools import partial
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+from sma_common import THREAD_PRIORITY_RANGE, NodeHooks, run_node
+from sma_common.parameters import HARDWARE_ID_TEXT, declare, integers_as_doubles, robot_hardware_id
+from sma_common.parameters import descriptor as _descriptor
+from sma_description import load_robot
 from sma_description.errors import RobotDescriptionError
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
-from sma_kinematics.parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles,
-                                       robot_hardware_id)
-from sma_description import load_robot
-from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, init_ros, make_executor,
-                                    set_thread_priority, spin_until_stopped)
 from sma_kinematics.transforms import tip_transform
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
@@ -64,13 +64,11 @@ from .config import (AMBIENT_TEMPERATURE_RANGE, BACKEND_NAMES, COMMAND_TIMEOUT_C
                      validate_config, wire_thermal_models)
 from .errors import BackendError, CommandRejected, DriverConfigError
 from .safety import SafetySupervisor, ThermalGuard
-from sma_kinematics.parameters import descriptor as _descriptor
 
 NODE_NAME = 'sma_driver'
 OPEN_CIRCUIT_TIME = 0.1     # s a commanded current must be missing before it is reported
 REJECT_LOG_PERIOD = 1.0     # s between log lines about rejected commands
 DIAGNOSTICS_PERIOD = 1.0    # s
-EXIT_BAD_CONFIG = 2
 # A: a measured current within this of zero below it is ADC noise of a unipolar source and is
 # published as 0; a more negative one is published as measured (a wiring fault to see)
 NEGATIVE_NOISE = 0.005
@@ -777,7 +775,7 @@ class DriverNode(LifecycleNode):
         return response
 
 
-def autostart(node: DriverNode, stop: StopSignals) -> str:
+def autostart(node: DriverNode, stop: threading.Event) -> str:
     """Configure and activate ``node`` when its ``autostart`` parameter is set (and no stop
     signal came first); why configuring failed, '' when it did not."""
     if node.config.autostart and not stop.is_set():
@@ -789,46 +787,28 @@ def autostart(node: DriverNode, stop: StopSignals) -> str:
     return ''
 
 
+#: The driver's part of a node process (sma_common.run_nodes): autostart before the spin; at
+#: the end every channel is zeroed and the backend closed while the ROS context is still valid.
+PROCESS_HOOKS = NodeHooks(start=autostart, make_safe=DriverNode.release_hardware)
+#: What the constructor raises for a bad robot or parameter (exit 2).
+CONFIG_ERRORS = (RobotDescriptionError, DriverConfigError, KeyError, ParameterException,
+                 ValueError, TypeError)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run sma_driver driver``; returns the exit code.
 
-    SIGINT and SIGTERM only set a flag here (rclpy's own handlers are not installed): the
-    spin loop in this thread ends within one ``spin_once`` timeout, every channel is set to
-    zero and the backend closed while the ROS context is still valid, and the process exits
-    0. With rclpy's handlers the context is shut down from the signal, asynchronously, and a
-    tick or service callback that runs in that window raises on its publisher (exit 1).
+    SIGINT and SIGTERM only set a flag (rclpy's own handlers are not installed): the spin loop
+    ends within one ``spin_once`` timeout, every channel is set to zero and the backend closed
+    while the ROS context is still valid, and the process exits 0. With rclpy's handlers the
+    context is shut down from the signal, asynchronously, and a tick or service callback that
+    runs in that window raises on its publisher (exit 1). A bad robot, parameter or
+    ``--ros-args``, or a backend that cannot be configured, exits 2 with one line on stderr.
+    See :mod:`sma_common.process` for the order of start and teardown.
     """
-    with StopSignals() as stop:
-        if not init_ros('sma_driver', args):
-            return EXIT_BAD_CONFIG
-        node = None
-        executor = None
-        try:
-            try:
-                node = DriverNode()
-            except (RobotDescriptionError, DriverConfigError, KeyError,
-                    rclpy.exceptions.ParameterException, ValueError, TypeError) as exc:
-                print(f'sma_driver: error: {exc}'.splitlines()[0], file=sys.stderr)
-                return EXIT_BAD_CONFIG
-            error = autostart(node, stop)
-            if error:
-                print(f'sma_driver: error: {error}'.splitlines()[0], file=sys.stderr)
-                return EXIT_BAD_CONFIG
-            executor = make_executor(node.config.executor)
-            executor.add_node(node)
-            set_thread_priority(node.config.thread_priority, node.get_logger())
-            spin_until_stopped(executor, stop)
-        finally:
-            if node is not None:
-                node.release_hardware()
-            if executor is not None:
-                # before the node and the context go: an executor left to the collector after
-                # them crashed the process at exit (SIGSEGV while garbage-collecting)
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    return run_node(NODE_NAME, args, DriverNode, CONFIG_ERRORS,
+                    lambda node: node.config.executor, PROCESS_HOOKS,
+                    lambda node: node.config.thread_priority)
 
 
 if __name__ == '__main__':

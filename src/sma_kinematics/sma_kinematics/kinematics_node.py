@@ -60,18 +60,19 @@ from rcl_interfaces.msg import ParameterType, SetParametersResult
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
-from sma_description.errors import RobotDescriptionError
+
+from sma_common import EXECUTORS, run_node
+from sma_common.parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles,
+                                   robot_hardware_id, status_name)
+from sma_common.parameters import descriptor as _descriptor
 from sma_description import DEFAULT_ROBOT, RobotDescription, load_robot
+from sma_description.errors import RobotDescriptionError
 
 from .arc import Arc
 from .mappings import StrainSolver
 from .markers import MarkerBuilder
 from .messages import (REJECT_REASONS, InputRejected, PathBuffer, PoseBuffer, SectionsBuffer,
                        WireStrainDecoder)
-from .parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles, robot_hardware_id,
-                         status_name)
-from .parameters import descriptor as _descriptor
-from .runtime import EXECUTORS, run_node
 from .serialized import SerializedMessage
 from .transforms import robot_transforms, sample_backbone
 

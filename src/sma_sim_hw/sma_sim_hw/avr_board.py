@@ -322,7 +322,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(f'--supply-volts must be in (0, 60] V, got {args.supply_volts!r}')
 
     from sma_description import load_robot
-    from sma_kinematics.runtime import StopSignals
+    from sma_common import StopSignals
 
     from .robot_sim import RobotSim
 

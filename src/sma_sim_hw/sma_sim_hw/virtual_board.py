@@ -61,7 +61,7 @@ from typing import Any, Callable, NamedTuple, Protocol, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from sma_kinematics.runtime import StopSignals
+from sma_common import StopSignals
 
 from . import board_protocol as bp
 from .link import MAX_LATENCY, LinkConfig, LinkModel

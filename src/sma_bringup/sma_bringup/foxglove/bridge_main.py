@@ -9,21 +9,18 @@ from __future__ import annotations
 import sys
 
 from rclpy.exceptions import ParameterException
-from sma_kinematics.runtime import run_node
+from sma_common import EXIT_BAD_CONFIG, run_node, user_arguments, wants_help
 
 from .bridge_node import NODE_NAME, FoxgloveBridge
 from .config import BridgeConfigError, usage
 
-EXIT_BAD_CONFIG = 2
-
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run sma_bringup foxglove``; returns the exit code."""
-    argv = sys.argv[1:] if args is None else list(args)
-    user = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
-    if '-h' in user or '--help' in user:
+    if wants_help(args):
         print(usage(), end='')
         return 0
+    user = user_arguments(args)
     if user:
         print(f'{NODE_NAME}: error: unexpected arguments {user!r} (parameters go after '
               f'--ros-args, e.g. --ros-args -p port:=8766)', file=sys.stderr)

@@ -31,7 +31,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
-from sma_kinematics.parameters import descriptor
+from sma_common.parameters import descriptor
 
 from sma_bringup.bag import qos as bq
 from sma_bringup.bag.errors import BagError

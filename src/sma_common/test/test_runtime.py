@@ -1,4 +1,4 @@
-"""Process settings shared by the nodes (sma_kinematics.runtime)."""
+"""Process settings shared by the nodes (sma_common: executors, signals, real-time)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,9 @@ import pytest
 import rclpy
 from rclpy.executors import Executor, SingleThreadedExecutor
 
-from sma_kinematics.runtime import (EXECUTORS, SWITCH_INTERVAL, StopSignals, freeze_heap,
-                                    make_executor, set_thread_priority)
+from sma_common.executors import EXECUTORS, make_executor
+from sma_common.realtime import SWITCH_INTERVAL, freeze_heap, set_thread_priority
+from sma_common.signals import StopSignals
 
 
 def test_make_executor_builds_each_kind_on_the_given_context(context) -> None:
@@ -76,7 +77,7 @@ def test_thread_priority_zero_leaves_the_scheduler_and_bad_values_raise() -> Non
 
 CHILD = textwrap.dedent('''
     import json, os, sys, rclpy
-    from sma_kinematics.runtime import set_thread_priority
+    from sma_common.realtime import set_thread_priority
     rclpy.init()                                  # starts the middleware's threads
     node = rclpy.create_node('priority_probe')
     why = set_thread_priority(7)
