@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import serial
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 from sma_sim_hw.avr_board import eeprom_block, image_path, wiring_for
 
 OHMS = 6.0

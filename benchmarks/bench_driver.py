@@ -168,7 +168,7 @@ def command_cost(n: int) -> str:
 # 4. graph ----------------------------------------------------------------------------------
 def child(log_path: str, ros_args: list[str]) -> int:
     """The driver process of a graph run: the real node, recording set_currents returns."""
-    import sma_driver.backends.sim as sim
+    import sma_sim_hw.sim_backend as sim
     from sma_driver import driver_node
     inner = sim.SimBackend.set_currents
     log: list[tuple[int, float]] = []

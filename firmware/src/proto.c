@@ -1,4 +1,4 @@
-/* Serial board protocol, version 1: see proto.h and src/sma_driver/PROTOCOL.md. */
+/* Serial board protocol, version 1: see proto.h and src/sma_hardware_interface/PROTOCOL.md. */
 #include "proto.h"
 
 #include <string.h>

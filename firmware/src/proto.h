@@ -1,5 +1,5 @@
 /*
- * Serial board protocol, version 1 (src/sma_driver/PROTOCOL.md): CRC, COBS, a streaming frame
+ * Serial board protocol, version 1 (src/sma_hardware_interface/PROTOCOL.md): CRC, COBS, a streaming frame
  * receiver and the board's request handling (handshake, limits, watchdog, reply cache).
  *
  * Portable C99 with no hardware access: the AVR main and the host unit tests both link it.

@@ -23,7 +23,7 @@ import importlib.util
 import struct
 from pathlib import Path
 
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 from sma_sim_hw.virtual_board import BoardCore
 
 OUT = Path(__file__).resolve().parents[2] / 'src' / 'sma_sim_hw' / 'test' / 'vectors'

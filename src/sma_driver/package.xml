@@ -9,8 +9,8 @@
 
   <exec_depend>sma_description</exec_depend>
   <exec_depend>sma_common</exec_depend>
+  <exec_depend>sma_hardware_interface</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
-  <exec_depend>sma_sim_hw</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -23,6 +23,8 @@
   <exec_depend>python3-smbus2</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <!-- the tests run the driver on the simulated hardware (backend sim, bus emulated) -->
+  <test_depend>sma_sim_hw</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
 

@@ -26,5 +26,10 @@ setup(
         'console_scripts': [
             'driver = sma_driver.driver_node:main',
         ],
+        # the real hardware's backends (sma_sim_hw registers 'sim')
+        'sma_hardware_interface.backends': [
+            'serial = sma_driver.backends.serial:SerialBackend',
+            'i2c = sma_driver.backends.i2c:I2cBackend',
+        ],
     },
 )

@@ -9,6 +9,7 @@
 
   <exec_depend>sma_description</exec_depend>
   <exec_depend>sma_common</exec_depend>
+  <exec_depend>sma_hardware_interface</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -28,5 +28,13 @@ setup(
             'virtual_board = sma_sim_hw.virtual_board:main',
             'avr_board = sma_sim_hw.avr_board:main',
         ],
+        # the driver's simulated hardware, found by name: backend:=sim, and bus:=emulated of
+        # the i2c backend
+        'sma_hardware_interface.backends': [
+            'sim = sma_sim_hw.sim_backend:SimBackend',
+        ],
+        'sma_hardware_interface.i2c_buses': [
+            'emulated = sma_sim_hw.i2c.rig:emulated_bus',
+        ],
     },
 )

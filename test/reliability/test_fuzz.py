@@ -57,7 +57,7 @@ def _supervisor(robot: str = 'goergen_3wire'):
        lowered=st.one_of(st.none(), st.floats(0.01, 0.6)))
 @example(messages=[[]], lowered=0.015625)   # found by hypothesis: a limit below sensing
 def test_driver_command_validation_keeps_output_within_limits(messages, lowered):
-    from sma_driver.errors import CommandRejected
+    from sma_hardware_interface.errors import CommandRejected
 
     d, sup = _supervisor()
     limits = np.array([w.max_current for w in d.wires])
@@ -90,7 +90,7 @@ def test_driver_command_validation_keeps_output_within_limits(messages, lowered)
 @FUZZ
 @given(messages=st.lists(st.lists(ANY_FLOAT, max_size=16), min_size=1, max_size=8))
 def test_driver_relay_limit_holds_for_any_tendril_command(messages):
-    from sma_driver.errors import CommandRejected
+    from sma_hardware_interface.errors import CommandRejected
 
     _, sup = _supervisor('atbr_tendril')
     for k, data in enumerate(messages):

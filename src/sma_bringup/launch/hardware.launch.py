@@ -9,8 +9,8 @@ Arguments:
 
 - ``robot`` -- shipped robot id; its parameter file ``share/sma_bringup/config/<robot>.yaml``
   configures every node (its ``backend: sim`` is replaced by ``backend``).
-- ``backend`` -- ``serial`` (the current-source board, PROTOCOL.md of sma_driver) or ``i2c``
-  (INA219/INA226 monitors and an MCP4728 DAC, I2C.md of sma_driver).
+- ``backend`` -- ``serial`` (the current-source board, PROTOCOL.md of sma_hardware_interface)
+  or ``i2c`` (INA219/INA226 monitors and an MCP4728 DAC, I2C.md of sma_driver).
 - ``port`` -- serial device (``backend:=serial``), default ``/dev/ttyACM0``.
 - ``baudrate`` -- serial baud rate [bit/s], default 115200.
 - ``bus`` -- I2C bus number or device path (``backend:=i2c``), default ``1``.

@@ -18,11 +18,14 @@ from typing import Any, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
-from sma_description.material import THERMAL_KEYS, require_material
 from sma_common import EXECUTORS, check_thread_priority
+from sma_description.material import THERMAL_KEYS, require_material
+from sma_hardware_interface.registry import backend_names
 
 from .errors import DriverConfigError
 
+#: The documented backends (``sim`` comes with sma_sim_hw); a backend another package
+#: registers (sma_hardware_interface.registry) is accepted too.
 BACKEND_NAMES = ('sim', 'serial', 'i2c')
 PUBLISH_RATE_RANGE = (1.0, 2000.0)   # Hz
 # K, the ambients a robot computer's wires can meet (-40 °C to 60 °C): the overheat guard's
@@ -156,7 +159,8 @@ class DriverConfig:
 def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
     """Check every field and the cross-parameter rules; return ``config`` unchanged.
 
-    Rules: ``backend`` is one of :data:`BACKEND_NAMES`; ``publish_rate`` within
+    Rules: ``backend`` is one of :data:`BACKEND_NAMES` or a registered one (whether it is
+    installed is found when it is made, at configure); ``publish_rate`` within
     :data:`PUBLISH_RATE_RANGE`; ``max_current`` > 0 and not above the largest absolute limit of
     the description; ``sensing_current`` not above the smallest effective wire limit;
     ``reconnect_delay`` <= ``reconnect_max_delay``, each within its range;
@@ -169,8 +173,9 @@ def validate_config(config: DriverConfig, description: Any) -> DriverConfig:
     DriverConfigError
         Naming the parameter(s) and quoting the value(s).
     """
-    if config.backend not in BACKEND_NAMES:
-        raise DriverConfigError(f'backend must be one of {BACKEND_NAMES}, got {config.backend!r}')
+    known = tuple(dict.fromkeys(BACKEND_NAMES + backend_names()))
+    if config.backend not in known:
+        raise DriverConfigError(f'backend must be one of {known}, got {config.backend!r}')
     if config.executor not in EXECUTORS:
         raise DriverConfigError(f'executor must be one of {EXECUTORS}, got {config.executor!r}')
     try:

@@ -27,8 +27,8 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from numpy.typing import NDArray
 from sma_common.parameters import status_name
+from sma_hardware_interface import Health, HealthLevel
 
-from .backends.base import Health, HealthLevel
 from .safety import SafetyState
 
 WARN_MARGIN = 20.0      # K below max_wire_temperature where a wire's status turns WARN

@@ -8,10 +8,10 @@ commanded current flows; *deactivate*, *cleanup* and *shutdown* bring every chan
 (cleanup, shutdown) close the hardware. ``autostart`` (default true) walks the node to active.
 
 Every current passes :class:`sma_driver.safety.SafetySupervisor` first. A
-:class:`~sma_driver.errors.BackendError` from any backend call never stops the node: it reports
-ERROR on ``/diagnostics``, commands zero where it can, closes the backend and reopens it with
-exponential backoff (``reconnect_delay`` doubling up to ``reconnect_max_delay``), then resumes
-publishing. See the package README for parameters, topics and services.
+:class:`~sma_hardware_interface.BackendError` from any backend call never stops the node: it
+reports ERROR on ``/diagnostics``, commands zero where it can, closes the backend and reopens
+it with exponential backoff (``reconnect_delay`` doubling up to ``reconnect_max_delay``), then
+resumes publishing. See the package README for parameters, topics and services.
 
 Clocks: the tick, the diagnostics timer, the command watchdog, the thermal estimate, the on-time
 budget and the reconnect timers run on the steady (monotonic) clock, whatever ``use_sim_time``
@@ -48,6 +48,7 @@ from sma_common.parameters import HARDWARE_ID_TEXT, declare, integers_as_doubles
 from sma_common.parameters import descriptor as _descriptor
 from sma_description import load_robot
 from sma_description.errors import RobotDescriptionError
+from sma_hardware_interface import BackendError, CommandRejected, Health, reset_faults
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
 from sma_kinematics.transforms import tip_transform
 from std_msgs.msg import Float64MultiArray
@@ -55,14 +56,13 @@ from std_srvs.srv import SetBool, Trigger
 
 from . import diagnostics
 from .backends import BACKEND_PARAMS, create_backend
-from .backends.base import Health, reset_faults
 from .command_message import command_values
 from .config import (AMBIENT_TEMPERATURE_RANGE, BACKEND_NAMES, COMMAND_TIMEOUT_CEILING, EXECUTORS,
                      ON_TIME_RECOVERY_RANGE, PUBLISH_RATE_RANGE, RECONNECT_DELAY_RANGE,
                      RECONNECT_MAX_DELAY_RANGE, SIM_LINK_DELAY_RANGE, DriverConfig,
                      absolute_limits, check_max_current, check_runtime_guard, driver_defaults,
                      validate_config, wire_thermal_models)
-from .errors import BackendError, CommandRejected, DriverConfigError
+from .errors import DriverConfigError
 from .safety import SafetySupervisor, ThermalGuard
 
 NODE_NAME = 'sma_driver'

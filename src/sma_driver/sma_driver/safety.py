@@ -38,9 +38,10 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from sma_hardware_interface.errors import CommandRejected
 
 from .config import WireThermal
-from .errors import CommandRejected, DriverConfigError
+from .errors import DriverConfigError
 
 RESET_MARGIN = 30.0     # K below max_wire_temperature before a tripped wire may be reset
 ON_MARGIN = 5.0e-3      # A above the sensing current that counts as "on" for the on-time rule

@@ -526,7 +526,7 @@ def test_channel_revived_by_the_backend_gets_the_full_open_circuit_time(inproces
     """A channel the backend held at zero (an I2C monitor that NACKed) and then revived may read
     the zero it was held at in its first sample: that is not an open circuit. A channel whose
     current still does not flow a full OPEN_CIRCUIT_TIME after the revival is cut."""
-    from sma_driver.backends.base import Health, HealthLevel
+    from sma_hardware_interface import Health, HealthLevel
     from sma_driver.driver_node import OPEN_CIRCUIT_TIME
     node = inprocess_driver
     cut = [(False, True, False)]

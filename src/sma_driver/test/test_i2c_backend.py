@@ -7,9 +7,9 @@ import errno
 import numpy as np
 import pytest
 
-from sma_driver.backends.base import Backend, HealthLevel
+from sma_hardware_interface import Backend, HealthLevel
 from sma_driver.backends.i2c import I2cBackend, calibration_value, nice_current_lsb
-from sma_driver.errors import BackendError, CommandRejected
+from sma_hardware_interface.errors import BackendError, CommandRejected
 from sma_description import load_robot
 
 

@@ -12,7 +12,8 @@ from sma_driver.config import (COMMAND_TIMEOUT_CEILING, DriverConfig, WireTherma
                                check_runtime_guard, driver_defaults,
                                material_thermal_constants, validate_config,
                                wire_thermal_models)
-from sma_driver.errors import CommandRejected, DriverConfigError
+from sma_hardware_interface.errors import CommandRejected
+from sma_driver.errors import DriverConfigError
 from sma_driver.safety import (AMBIENT_FLOOR, ON_MARGIN, RESET_MARGIN, EStopLatch,
                                SafetySupervisor, ThermalGuard, Watchdog, check_relay_topology,
                                clamp, steady_safe_current, validate_command)
@@ -655,6 +656,6 @@ def test_runtime_guard_change_may_tighten_never_weaken(goergen, tendril, start, 
 
 
 def test_core_modules_do_not_import_rclpy():
-    code = ('import sys, sma_driver.safety, sma_driver.config, sma_driver.backends.base; '
+    code = ('import sys, sma_driver.safety, sma_driver.config, sma_hardware_interface; '
             'sys.exit(1 if "rclpy" in sys.modules else 0)')
     assert subprocess.run([sys.executable, '-c', code]).returncode == 0

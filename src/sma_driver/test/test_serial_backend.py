@@ -20,13 +20,13 @@ from typing import Iterator
 import numpy as np
 import pytest
 from sma_description import load_robot
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 from sma_sim_hw.avr_board import board_command
 from sma_sim_hw.robot_sim import RobotSim
 
-from sma_driver.backends.base import Backend, HealthLevel, Sample
+from sma_hardware_interface import Backend, HealthLevel, Sample
 from sma_driver.backends.serial import BoardMismatch, SerialBackend
-from sma_driver.errors import BackendError, CommandRejected
+from sma_hardware_interface.errors import BackendError, CommandRejected
 
 GOERGEN = load_robot('goergen_3wire')
 pytestmark = pytest.mark.timeout(60)

@@ -8,15 +8,15 @@ Usage::
         [--supply-volts V] [--as-fast-as-possible]
     python -m sma_sim_hw.avr_board --robot goergen_3wire --write-eeprom goergen.eep
 
-The board is the firmware of ``firmware/`` (protocol: ``src/sma_driver/PROTOCOL.md``) running
-unmodified in simavr, inside the harness ``firmware/build/board_sim`` (C): it puts the AVR's
-UART on a pseudo-terminal symlinked at ``--link`` (the path the driver opens, exactly as with
-:mod:`sma_sim_hw.virtual_board`), computes each channel's buck-stage current from the PWM duty
-the firmware drives, and feeds the AVR's ADC the current-sense and wire-voltage signals. This
-process runs the wires' physics (:class:`sma_sim_hw.robot_sim.RobotSim`) one 1 ms step at a time
-of the AVR's clock: it receives the step's mean channel currents and returns the wires'
-resistances. Board time is the AVR's simulated time; the harness keeps it from running ahead
-of the wall clock, and when simavr is slower than real time the board simply runs slower.
+The board is the firmware of ``firmware/`` (protocol: ``src/sma_hardware_interface/PROTOCOL.md``)
+running unmodified in simavr, inside the harness ``firmware/build/board_sim`` (C): it puts the
+AVR's UART on a pseudo-terminal symlinked at ``--link`` (the path the driver opens, exactly as with
+:mod:`sma_sim_hw.virtual_board`), computes each channel's buck-stage current from the PWM duty the
+firmware drives, and feeds the AVR's ADC the current-sense and wire-voltage signals. This process
+runs the wires' physics (:class:`sma_sim_hw.robot_sim.RobotSim`) one 1 ms step at a time of the
+AVR's clock: it receives the step's mean channel currents and returns the wires' resistances. Board
+time is the AVR's simulated time; the harness keeps it from running ahead of the wall clock, and
+when simavr is slower than real time the board simply runs slower.
 
 The board's configuration (channel count, per-channel limits, relay topology, watchdog period,
 sense full scales and regulator gains) is the EEPROM block of ``firmware/src/config.h``, made
@@ -38,8 +38,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-
-from . import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 
 CONFIG_LAYOUT = 1
 DEFAULT_WATCHDOG_MS = 200
@@ -253,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog='avr_board',
         description='The serial SMA current-source board as its firmware image in simavr, '
                     "on a pseudo-terminal, with the robot's physics behind it (protocol: "
-                    'sma_driver/PROTOCOL.md; firmware: firmware/README.md).')
+                    'sma_hardware_interface/PROTOCOL.md; firmware: firmware/README.md).')
     p.add_argument('--firmware', type=Path, default=None,
                    help='the image, e.g. firmware/build/board-328p.elf (build: make firmware)')
     p.add_argument('--robot', default='goergen_3wire',

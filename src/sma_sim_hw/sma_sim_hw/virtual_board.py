@@ -11,7 +11,8 @@ Usage::
 The emulator opens a pty, symlinks its slave at ``--link`` (the path a driver opens with
 pyserial), runs the robot's physics (:class:`sma_sim_hw.robot_sim.RobotSim`) in real time at a
 steady 1 kHz step and answers frames exactly as the protocol document
-``src/sma_driver/PROTOCOL.md`` specifies (codec: :mod:`sma_sim_hw.board_protocol`).
+``src/sma_hardware_interface/PROTOCOL.md`` specifies (codec:
+:mod:`sma_hardware_interface.board_protocol`).
 
 The board can be slow and lossy the way the driver's sim backend is (the same
 :class:`sma_sim_hw.link.LinkModel`, seeded from ``--seed``; all zero by default: an ideal board
@@ -62,8 +63,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sma_common import StopSignals
+from sma_hardware_interface import board_protocol as bp
 
-from . import board_protocol as bp
 from .link import MAX_LATENCY, LinkConfig, LinkModel
 
 DEFAULT_WATCHDOG_MS = 200
@@ -595,7 +596,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='virtual_board',
         description='Emulate the serial SMA current-source board on a pseudo-terminal, with the '
-                    "robot's physics behind it (protocol: sma_driver/PROTOCOL.md).")
+                    "robot's physics behind it (protocol: sma_hardware_interface/PROTOCOL.md).")
     p.add_argument('--robot', default='goergen_3wire',
                    help='shipped robot id or robot description YAML (default %(default)s)')
     p.add_argument('--link', required=True, type=Path,

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 from sma_sim_hw.avr_board import eeprom_block, intel_hex, main, wiring_for
 
 pytestmark = pytest.mark.timeout(60)

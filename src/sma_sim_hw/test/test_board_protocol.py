@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 from sma_sim_hw.virtual_board import BoardCore
 
 # The protocol's test vectors, shared with the firmware's host unit tests

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 from sma_description import load_robot
 
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 from sma_sim_hw.robot_sim import RobotSim
 from sma_sim_hw.virtual_board import BoardCore
 

@@ -1,30 +1,23 @@
 """Hardware backends of the driver, selected by name (the node's read-only ``backend`` parameter).
 
-:data:`BACKENDS` maps a name to the dotted path of its class; :func:`backend_class` imports the
-module only when that backend is selected, so a missing optional library (pyserial, smbus2)
-never affects the other backends. Every class satisfies :class:`.base.Backend` and is
-constructed as ``Cls(description, **backend_params)``.
+Backends are found through the registry of :mod:`sma_hardware_interface.registry` (entry
+points): this package registers ``serial`` (:class:`sma_driver.backends.serial.SerialBackend`,
+needs pyserial) and ``i2c`` (:class:`sma_driver.backends.i2c.I2cBackend`, needs smbus2, or an
+emulated bus); sma_sim_hw registers ``sim`` (:class:`sma_sim_hw.sim_backend.SimBackend`). A
+backend module is imported only when that backend is selected. Every class satisfies
+:class:`sma_hardware_interface.Backend` and is constructed as ``Cls(description,
+**backend_params)``.
 
-| name | class | needs |
-|---|---|---|
-| ``sim`` | :class:`sma_driver.backends.sim.SimBackend` | sma_sim_hw |
-| ``serial`` | :class:`sma_driver.backends.serial.SerialBackend` | pyserial |
-| ``i2c`` | :class:`sma_driver.backends.i2c.I2cBackend` | smbus2 |
+:data:`BACKEND_PARAMS` says which of the node's parameters each backend takes.
 """
 
 from __future__ import annotations
 
-import importlib
+import warnings
 from typing import Any
 
-from ..errors import BackendUnavailable
-from .base import Backend, Health, HealthLevel, Sample
-
-BACKENDS: dict[str, str] = {
-    'sim': 'sma_driver.backends.sim:SimBackend',
-    'serial': 'sma_driver.backends.serial:SerialBackend',
-    'i2c': 'sma_driver.backends.i2c:I2cBackend',
-}
+from sma_hardware_interface.registry import (BACKEND_GROUP, backend_class, backend_names,
+                                             create_backend, registered)
 
 # The constructor keyword arguments each backend takes from the node's parameters.
 BACKEND_PARAMS: dict[str, tuple[str, ...]] = {
@@ -34,37 +27,19 @@ BACKEND_PARAMS: dict[str, tuple[str, ...]] = {
     'i2c': ('bus', 'monitor'),
 }
 
+__all__ = ['BACKEND_PARAMS', 'backend_class', 'backend_names', 'create_backend']
 
-def backend_class(name: str) -> type:
-    """The backend class registered as ``name``, imported now.
-
-    Raises
-    ------
-    KeyError
-        If no backend is registered as ``name`` (the message lists the known ones).
-    BackendUnavailable
-        If its module, or a library it needs, cannot be imported.
-    """
-    if name not in BACKENDS:
-        raise KeyError(f'unknown backend {name!r}; known: {sorted(BACKENDS)}')
-    module_name, _, class_name = BACKENDS[name].partition(':')
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise BackendUnavailable(
-            f'backend {name!r} is not available: {exc} (install what it needs, see '
-            f'sma_driver README)') from exc
-    try:
-        return getattr(module, class_name)
-    except AttributeError as exc:
-        raise BackendUnavailable(
-            f'backend {name!r}: module {module_name!r} has no class {class_name!r}') from exc
+_MOVED = {'Backend', 'Health', 'HealthLevel', 'Sample'}
 
 
-def create_backend(name: str, description: Any, **params: Any) -> Backend:
-    """Construct the backend ``name`` for ``description`` with its ``params``."""
-    return backend_class(name)(description, **params)
-
-
-__all__ = ['BACKENDS', 'BACKEND_PARAMS', 'Backend', 'Health', 'HealthLevel', 'Sample',
-           'backend_class', 'create_backend']
+def __getattr__(name: str) -> Any:
+    if name == 'BACKENDS':
+        warnings.warn('sma_driver.backends.BACKENDS is deprecated: use sma_hardware_interface.'
+                      'registry.registered(BACKEND_GROUP)', DeprecationWarning, stacklevel=2)
+        return registered(BACKEND_GROUP)
+    if name in _MOVED:
+        warnings.warn(f'sma_driver.backends.{name} is deprecated: import it from '
+                      f'sma_hardware_interface', DeprecationWarning, stacklevel=2)
+        import sma_hardware_interface
+        return getattr(sma_hardware_interface, name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

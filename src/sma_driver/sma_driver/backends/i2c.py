@@ -6,9 +6,11 @@ source (I = g V_dac) from channel k % 4 of the MCP4728 at ``dac_addresses[k // 4
 0x60 + k // 4), through a shunt into the INA at ``monitor_addresses[k]`` (default 0x40 + k),
 whose bus voltage is the voltage across the wire; resistance = V_bus / I.
 
-``bus='emulated'`` replaces ``smbus2.SMBus(bus)`` by the chip emulators of
-:mod:`sma_sim_hw.i2c`, backed by the robot physics running in real time on a thread; the
-emulated hardware is then :attr:`I2cBackend.rig` (faults can be injected there).
+``bus='emulated'`` replaces ``smbus2.SMBus(bus)`` by an emulated bus found in the registry
+(:data:`sma_hardware_interface.I2C_BUS_GROUP`; sma_sim_hw registers ``emulated``: the chip
+emulators of :mod:`sma_sim_hw.i2c`, backed by the robot physics running in real time on a
+thread); the emulated hardware is then :attr:`I2cBackend.rig` (faults can be injected there).
+This module does not import the simulator.
 
 Sample consistency: the monitors load every result register at once at the end of a
 conversion, and sample shunt and bus voltage at different times within it. A sample therefore
@@ -32,9 +34,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from sma_hardware_interface import (BackendError, CommandRejected, Health, HealthLevel, Sample,
+                                    i2c_bus_factory, i2c_bus_names)
 
-from ..errors import BackendError, CommandRejected, DriverConfigError
-from .base import Health, HealthLevel, Sample
+from ..errors import DriverConfigError
 
 MONITORS = ('ina219', 'ina226')
 #: Relative resistance error [-] a conversion that straddles a DAC step may carry; at a larger
@@ -268,6 +271,10 @@ class I2cBackend:
                                    else 2.0 * self.setup.bus_lsb)
         self.wiring = self._wiring(cfg['monitor_addresses'], cfg['dac_addresses'])
         self.rig: Any = None
+        # an emulated bus by name ('emulated', registered by sma_sim_hw), not a real one: its
+        # factory is found now, so a simulator that is not installed fails the construction
+        self._bus_factory = (i2c_bus_factory(bus) if isinstance(bus, str) and
+                             (bus == 'emulated' or bus in i2c_bus_names()) else None)
         self._bus: Any = None
         self._opened = False
         n = self.channel_count
@@ -541,16 +548,14 @@ class I2cBackend:
         """
         if self._opened:
             return
-        if self.bus_name == 'emulated':
+        if self._bus_factory is not None:
             if self.rig is None:
-                from sma_sim_hw.i2c import ChannelWiring, I2cRig
-
-                wiring = [ChannelWiring(w, *self.wiring[k])
-                          for k, w in enumerate(self.wire_ids)]
-                self.rig = I2cRig(self.description, monitor=self.monitor, wiring=wiring,
-                                  shunt_resistance=self.shunt_resistance,
-                                  transconductance=self.transconductance,
-                                  compliance_voltage=self.compliance_voltage, seed=self.seed)
+                wiring = [(w, *self.wiring[k]) for k, w in enumerate(self.wire_ids)]
+                self.rig = self._bus_factory(self.description, monitor=self.monitor, wiring=wiring,
+                                             shunt_resistance=self.shunt_resistance,
+                                             transconductance=self.transconductance,
+                                             compliance_voltage=self.compliance_voltage,
+                                             seed=self.seed)
             self.rig.start()
             self._bus = self.rig.bus
             self._bus.open()

@@ -1,8 +1,8 @@
 """Serial backend: the SMA current-source board over pyserial.
 
 The byte protocol (COBS framing, CRC-16/CCITT-FALSE, sequence numbers, handshake, watchdog) is
-specified in ``src/sma_driver/PROTOCOL.md`` and implemented by the shared codec
-:mod:`sma_sim_hw.board_protocol`; the same codec runs in the board emulator
+specified in ``src/sma_hardware_interface/PROTOCOL.md`` and implemented by the shared codec
+:mod:`sma_hardware_interface.board_protocol`; the same codec runs in the board emulator
 (``python -m sma_sim_hw.virtual_board``), against which this backend is tested.
 
 Every request waits for the reply that echoes its sequence number; replies with another seq
@@ -31,10 +31,8 @@ from typing import Any, Callable, TypeVar
 import numpy as np
 import serial
 from numpy.typing import NDArray
-from sma_sim_hw import board_protocol as bp
-
-from ..errors import BackendError, CommandRejected
-from .base import Health, HealthLevel, Sample
+from sma_hardware_interface import (BackendError, CommandRejected, Health, HealthLevel, Sample,
+                                    board_protocol as bp)
 
 __all__ = ['SerialBackend', 'BoardMismatch']
 

@@ -271,3 +271,19 @@ class I2cRig:
         """The physics' ground truth (thread-safe)."""
         with self.lock:
             return self.physics.truth()
+
+
+def emulated_bus(description: Any, *, monitor: str,
+                 wiring: Sequence[tuple[str, int, int, int]], shunt_resistance: float,
+                 transconductance: float, compliance_voltage: float, seed: int) -> I2cRig:
+    """The ``emulated`` I2C bus of the driver's ``i2c`` backend (``bus:=emulated``): an
+    :class:`I2cRig` on the robot's physics with the backend's wiring and sources.
+
+    Registered in the entry-point group ``sma_hardware_interface.i2c_buses`` (this package's
+    ``setup.py``); satisfies :class:`sma_hardware_interface.EmulatedI2cBus`. ``wiring`` holds
+    ``(wire_id, monitor_address, dac_address, dac_channel)`` per channel, in description order.
+    """
+    return I2cRig(description, monitor=monitor,
+                  wiring=[ChannelWiring(*channel) for channel in wiring],
+                  shunt_resistance=shunt_resistance, transconductance=transconductance,
+                  compliance_voltage=compliance_voltage, seed=seed)

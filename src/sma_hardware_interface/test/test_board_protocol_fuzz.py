@@ -6,7 +6,7 @@ import struct
 
 from hypothesis import given, settings, strategies as st
 
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 
 FRAMES = st.builds(
     lambda t, s, b: (t, s, b),

@@ -1,4 +1,4 @@
-"""Tests of the sim backend (sma_driver.backends.sim) and the lazy backend registry."""
+"""Tests of the sim backend (sma_sim_hw.sim_backend), as the registry finds it."""
 
 from __future__ import annotations
 
@@ -7,11 +7,10 @@ import time
 
 import numpy as np
 import pytest
-from sma_driver.backends import BACKENDS, backend_class, create_backend
-from sma_driver.backends.base import Backend, HealthLevel, Sample
-from sma_driver.backends.sim import SimBackend
-from sma_driver.errors import BackendError, BackendUnavailable, DriverConfigError
 from sma_description import load_robot
+from sma_hardware_interface import (Backend, BackendConfigError, BackendError, HealthLevel,
+                                    Sample, backend_class, create_backend)
+from sma_sim_hw.sim_backend import SimBackend
 
 
 @pytest.fixture(params=['lazy', 'thread'])
@@ -41,28 +40,14 @@ def lazy():
     b.close()
 
 
-def test_registry_names_and_sim_satisfies_protocol(backend):
-    assert set(BACKENDS) == {'sim', 'serial', 'i2c'}
+def test_sim_is_registered_by_this_package_and_satisfies_the_protocol(backend):
     assert backend_class('sim') is SimBackend
     assert isinstance(backend, Backend)
     assert backend.channel_count == 3
 
 
-def test_unknown_backend_is_key_error():
-    with pytest.raises(KeyError, match="'can'"):
-        backend_class('can')
-
-
-def test_unavailable_backend_gives_clear_error(monkeypatch):
-    monkeypatch.setitem(BACKENDS, 'ghost', 'sma_driver.backends.ghost:GhostBackend')
-    with pytest.raises(BackendUnavailable, match="backend 'ghost' is not available"):
-        backend_class('ghost')
-    with pytest.raises(ImportError):        # BackendUnavailable is also an ImportError
-        backend_class('ghost')
-
-
 def test_bad_physics_rate_rejected():
-    with pytest.raises(DriverConfigError, match='physics_rate'):
+    with pytest.raises(BackendConfigError, match='physics_rate'):
         SimBackend(load_robot('goergen_3wire'), physics_rate=10.0)
 
 
@@ -147,7 +132,7 @@ def test_create_backend_passes_params():
 
 
 def test_bad_physics_mode_rejected():
-    with pytest.raises(DriverConfigError, match="physics_mode .*'turbo'"):
+    with pytest.raises(BackendConfigError, match="physics_mode .*'turbo'"):
         SimBackend(load_robot('goergen_3wire'), physics_mode='turbo')
 
 
@@ -277,5 +262,5 @@ def test_thread_physics_applies_a_delayed_command_late():
 @pytest.mark.parametrize('link', [{'command_latency': -1.0}, {'jitter': 5.0},
                                   {'sample_loss': 1.0}])
 def test_bad_link_settings_are_config_errors(link):
-    with pytest.raises(DriverConfigError, match='sim backend link'):
+    with pytest.raises(BackendConfigError, match='sim backend link'):
         SimBackend(load_robot('goergen_3wire'), **link)

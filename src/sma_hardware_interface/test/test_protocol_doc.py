@@ -8,7 +8,7 @@ import struct
 from pathlib import Path
 
 import pytest
-from sma_sim_hw import board_protocol as bp
+from sma_hardware_interface import board_protocol as bp
 
 DOC = (Path(__file__).resolve().parents[1] / 'PROTOCOL.md').read_text(encoding='utf-8')
 
