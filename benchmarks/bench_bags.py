@@ -117,9 +117,9 @@ def playback_run(node, executor, workdir: Path, env: dict, rate_hz: float = 1000
     """Play a bag of JointState at ``rate_hz``; player lateness and receive intervals."""
     from sensor_msgs.msg import JointState
 
-    from sma_bringup.bag.qos import QosProfile
-    from sma_bringup.bag.testing import joint_state
-    from sma_bringup.bag.writer import BagWriter
+    from sma_bag.qos import QosProfile
+    from sma_bag.testing import joint_state
+    from sma_bag.writer import BagWriter
 
     bag = Path(tempfile.mkdtemp(dir=workdir)) / 'play_src'
     n = int(rate_hz * seconds)

@@ -58,7 +58,7 @@ class Reference:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sma_bringup.bag.ros import message_class
+        from sma_bag.ros import message_class
 
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain,

@@ -291,8 +291,8 @@ def test_two_qos_profiles_on_one_topic_info_lists_both(tmp_path, version):
 @pytest.mark.graph
 @pytest.mark.timeout(60)
 def test_metadata_not_utf8_is_one_line_and_exit_2(ros_graph, tmp_path):
-    from sma_bringup.bag.errors import BagFormatError
-    from sma_bringup.bag.reader import BagReader
+    from sma_bag.errors import BagFormatError
+    from sma_bag.reader import BagReader
 
     bag = tmp_path / 'talker'
     shutil.copytree(RESOURCES / 'rosbag2_py' / 'talker', bag)

@@ -74,7 +74,7 @@ def write_mcap_bag(directory: Path, n: int = 300, qos_in_channels: bool = True) 
     as libmcap and the mcap Python writer do. With ``qos_in_channels=False`` the QoS profiles
     are only in metadata.yaml; /quiet has no messages.
     """
-    from sma_bringup.bag.testing import string
+    from sma_bag.testing import string
 
     directory.mkdir()
     topics = ['/a', '/b', '/c', '/quiet']
@@ -145,7 +145,7 @@ def test_damaged_first_chunk_keeps_every_other_chunk_with_the_summary_channels(
     b'rosbag2_bagfile_information: 7\n', 'version: 9 \u00e9'.encode('latin-1')],
     ids=['garbage', 'empty', 'binary', 'list', 'wrong-shape', 'not-utf8'])
 def test_unreadable_metadata_is_rebuilt_from_complete_files(tmp_path, content):
-    from sma_bringup.bag.reader import BagReader
+    from sma_bag.reader import BagReader
 
     bag = tmp_path / 'talker'
     shutil.copytree(RESOURCES / 'rosbag2_py' / 'talker', bag)

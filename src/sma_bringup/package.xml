@@ -10,6 +10,7 @@
   <exec_depend>sma_description</exec_depend>
   <exec_depend>sma_common</exec_depend>
   <exec_depend>sma_hardware_interface</exec_depend>
+  <exec_depend>sma_bag</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
   <exec_depend>sma_sim_hw</exec_depend>
   <exec_depend>sma_driver</exec_depend>

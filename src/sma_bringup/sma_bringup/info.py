@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from sma_bringup.bag.errors import BagError
-from sma_bringup.bag.info import describe, format_text
-from sma_bringup.bag.reader import BagReader
+from sma_bag.errors import BagError
+from sma_bag.info import describe, format_text
+from sma_bag.reader import BagReader
 
 PROG = 'info'
 

@@ -22,11 +22,11 @@ from typing import Any, Sequence
 
 import yaml
 
-from sma_bringup.bag import qos as bq
-from sma_bringup.bag import selection
-from sma_bringup.bag.errors import BagError, MessageDefinitionError
-from sma_bringup.bag.reader import BagReader
-from sma_bringup.bag.schedule import PlaybackSchedule
+from sma_bag import qos as bq
+from sma_bag import selection
+from sma_bag.errors import BagError, MessageDefinitionError
+from sma_bag.reader import BagReader
+from sma_bag.schedule import PlaybackSchedule
 from sma_bringup.record import split_ros_args
 from sma_common import StopSignals
 
@@ -200,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    from sma_bringup.bag.ros import message_class, to_rclpy
+    from sma_bag.ros import message_class, to_rclpy
 
     stop = StopSignals().install()
     ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))[1]

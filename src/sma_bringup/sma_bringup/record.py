@@ -24,9 +24,9 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from sma_bringup.bag import qos as bq
-from sma_bringup.bag.errors import BagError
-from sma_bringup.bag.writer import DEFAULT_PRESET, PRESETS, BagWriter
+from sma_bag import qos as bq
+from sma_bag.errors import BagError
+from sma_bag.writer import DEFAULT_PRESET, PRESETS, BagWriter
 from sma_common import StopSignals
 
 PROG = 'record'
@@ -155,7 +155,7 @@ class Recorder:
     # discovery -----------------------------------------------------------------------------
     def discover(self) -> None:
         """Subscribe to every wanted topic that has publishers and is not subscribed yet."""
-        from sma_bringup.bag.ros import message_class, RawWaitSet, from_rclpy, to_rclpy
+        from sma_bag.ros import message_class, RawWaitSet, from_rclpy, to_rclpy
 
         changed = False
         for name, types in self.node.get_topic_names_and_types():

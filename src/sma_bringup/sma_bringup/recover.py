@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from sma_bringup.bag.errors import BagError
-from sma_bringup.bag.recovery import recover_bag
+from sma_bag.errors import BagError
+from sma_bag.recovery import recover_bag
 
 PROG = 'recover'
 

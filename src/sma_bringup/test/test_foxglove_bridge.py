@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from sma_bringup.bag.msgdef import full_text, service_texts
+from sma_bag.msgdef import full_text, service_texts
 from sma_bringup.foxglove import (BridgeConfig, BridgeConfigError, capabilities, channel_spec,
                                   check_client_channel, select_topics, services,
                                   split_parameter_key, validate_config)
@@ -134,7 +134,7 @@ def _layout_topics_and_panels(node, found, panels):
 def test_shipped_layout_shows_only_topics_the_bridge_forwards_with_fields_they_have():
     import json
 
-    from sma_bringup.bag.ros import message_class
+    from sma_bag.ros import message_class
     from sma_bringup.sim import layout_file
 
     path = layout_file()
@@ -256,7 +256,7 @@ def _start_graph(ros_graph, namespace: str | None = None, **bridges):
 def _raw_collector(ros_graph, topics):
     """An rclpy subscriber (raw) per topic; returns {topic: [bytes, ...]}."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sma_bringup.bag.ros import message_class
+    from sma_bag.ros import message_class
 
     node = ros_graph.node('foxglove_probe')
     got: dict[str, list[bytes]] = {}
@@ -303,7 +303,7 @@ def test_client_receives_the_graphs_cdr_bytes_and_its_setpoint_moves_the_robot(r
     from rclpy.qos import qos_profile_sensor_data
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
-    from sma_bringup.bag.ros import message_class
+    from sma_bag.ros import message_class
 
     _client_or_skip()
     ns = '/robot1'
@@ -609,8 +609,8 @@ def test_shipped_bags_read_and_decode_with_the_foxglove_apps_libraries(robot):
     import shutil
 
     from rclpy.serialization import deserialize_message
-    from sma_bringup.bag import BagReader
-    from sma_bringup.bag.ros import message_class
+    from sma_bag import BagReader
+    from sma_bag.ros import message_class
 
     if shutil.which('node') is None:
         pytest.skip('node is not installed: the Foxglove library tests need node and npm')

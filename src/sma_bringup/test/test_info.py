@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from sma_bringup.bag.info import describe, format_text
-from sma_bringup.bag.reader import BagReader
-from sma_bringup.bag.testing import T0, write_bag
+from sma_bag.info import describe, format_text
+from sma_bag.reader import BagReader
+from sma_bag.testing import T0, write_bag
 
 RESOURCES = Path(__file__).resolve().parents[3] / 'test' / 'resources' / 'rosbag2'
 

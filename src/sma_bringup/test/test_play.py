@@ -11,7 +11,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from sma_bringup.bag.testing import T0, write_bag
+from sma_bag.testing import T0, write_bag
 
 PERIOD_NS = 20_000_000   # the test bag: /js i at T0 + i * 20 ms, /chat i at T0 + i * 20 ms + 10 ms
 

@@ -14,7 +14,7 @@ from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from sma_bringup.bag.testing import TYPESTORE
+from sma_bag.testing import TYPESTORE
 
 N = 40
 

@@ -11,7 +11,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
-from sma_bringup.bag.testing import TYPESTORE
+from sma_bag.testing import TYPESTORE
 
 
 def _exe(name):

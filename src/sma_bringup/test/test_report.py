@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from sma_bringup.bag.qos import QosProfile
-from sma_bringup.bag.testing import TYPESTORE, T
-from sma_bringup.bag.writer import BagWriter
+from sma_bag.qos import QosProfile
+from sma_bag.testing import TYPESTORE, T
+from sma_bag.writer import BagWriter
 from sma_bringup.report import (ReportError, bending_error, format_table, hold_interpolate,
                                 load_run, main, summarise, write_plots)
 

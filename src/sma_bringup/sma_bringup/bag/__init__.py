@@ -1,24 +1,30 @@
-"""rosbag2 bags with MCAP storage: writing, reading, QoS rules, recovery, playback timing.
+"""Deprecated: the bag library moved to the package :mod:`sma_bag`.
 
-Pure Python modules (no rclpy): :mod:`.writer`, :mod:`.reader`, :mod:`.metadata`, :mod:`.qos`,
-:mod:`.msgdef`, :mod:`.recovery`, :mod:`.schedule`, :mod:`.selection`. :mod:`.ros` is the rclpy
-adapter used by the ``record`` and ``play`` tools.
+``sma_bringup.bag`` and its modules (``sma_bringup.bag.reader``, ``.writer``, ...) are the
+modules of ``sma_bag`` for one release; importing this package warns (``DeprecationWarning``).
+The tools ``ros2 run sma_bringup record|play|recover|info`` are unchanged.
 """
 
 from __future__ import annotations
 
-from .errors import (BagError, BagFormatError, BagNotFoundError, BagTopicError, BagWriteError,
-                     MessageDefinitionError, QosError)
-from .metadata import BagMetadata, FileInfo, TopicInfo
-from .qos import QosProfile, adapt_offer_to_recorded_offers, adapt_request_to_offers
-from .reader import BagMessage, BagReader
-from .recovery import RecoveryReport, recover_bag, scan_mcap
-from .schedule import PlaybackSchedule
-from .writer import PRESETS, BagWriter
+import importlib
+import sys
+import warnings
 
-__all__ = [
-    'BagError', 'BagFormatError', 'BagMessage', 'BagMetadata', 'BagNotFoundError', 'BagReader',
-    'BagTopicError', 'BagWriteError', 'BagWriter', 'FileInfo', 'MessageDefinitionError', 'PRESETS',
-    'PlaybackSchedule', 'QosError', 'QosProfile', 'RecoveryReport', 'TopicInfo',
-    'adapt_offer_to_recorded_offers', 'adapt_request_to_offers', 'recover_bag', 'scan_mcap',
-]
+import sma_bag
+from sma_bag import *  # noqa: F401,F403
+from sma_bag import __all__  # noqa: F401
+
+warnings.warn('sma_bringup.bag is deprecated: import sma_bag', DeprecationWarning, stacklevel=2)
+
+for _name in ('errors', 'info', 'metadata', 'msgdef', 'qos', 'reader', 'recovery', 'schedule',
+              'selection', 'testing', 'writer'):
+    sys.modules[f'{__name__}.{_name}'] = importlib.import_module(f'sma_bag.{_name}')
+
+
+def __getattr__(name: str):
+    if name == 'ros':           # the rclpy adapter: imported on first use only
+        module = importlib.import_module('sma_bag.ros')
+        sys.modules[f'{__name__}.ros'] = module
+        return module
+    return getattr(sma_bag, name)

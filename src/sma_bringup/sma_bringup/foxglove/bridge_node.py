@@ -33,10 +33,10 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from sma_common.parameters import descriptor
 
-from sma_bringup.bag import qos as bq
-from sma_bringup.bag.errors import BagError
-from sma_bringup.bag.msgdef import service_texts
-from sma_bringup.bag.ros import RawWaitSet, from_rclpy, message_class, to_rclpy
+from sma_bag import qos as bq
+from sma_bag.errors import BagError
+from sma_bag.msgdef import service_texts
+from sma_bag.ros import RawWaitSet, from_rclpy, message_class, to_rclpy
 
 from .channels import ChannelSpec, channel_spec, select_topics
 from .config import PARAMETER_TEXT, BridgeConfig, validate_config

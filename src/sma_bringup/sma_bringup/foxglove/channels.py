@@ -2,7 +2,7 @@
 
 A forwarded topic's messages go to clients as the very CDR bytes the middleware delivered
 (``message_encoding`` ``cdr``), described by the full ``ros2msg`` definition text of the type
--- the text the bag writer stores (:func:`sma_bringup.bag.msgdef.full_text`), which the
+-- the text the bag writer stores (:func:`sma_bag.msgdef.full_text`), which the
 Foxglove app and ``@foxglove/rosmsg2-serialization`` parse.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
-from sma_bringup.bag.msgdef import full_text
+from sma_bag.msgdef import full_text
 
 MESSAGE_ENCODING = 'cdr'
 SCHEMA_ENCODING = 'ros2msg'

@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 from mcap.reader import make_reader
 
-from sma_bringup.bag.errors import BagError, BagFormatError, BagNotFoundError
-from sma_bringup.bag.reader import BagReader
+from sma_bag.errors import BagError, BagFormatError, BagNotFoundError
+from sma_bag.reader import BagReader
 
-from sma_bringup.bag.testing import T0, write_bag
+from sma_bag.testing import T0, write_bag
 
 
 def test_messages_in_log_time_order_with_filters(tmp_path):

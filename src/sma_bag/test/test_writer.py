@@ -10,11 +10,11 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.rosbag2 import Reader
 
-from sma_bringup.bag import msgdef
-from sma_bringup.bag.errors import BagWriteError
-from sma_bringup.bag.writer import BagWriter
+from sma_bag import msgdef
+from sma_bag.errors import BagWriteError
+from sma_bag.writer import BagWriter
 
-from sma_bringup.bag.testing import T0, deserialize, write_bag
+from sma_bag.testing import T0, deserialize, write_bag
 
 
 def test_layout_is_dir_metadata_and_dir_0_mcap(tmp_path):

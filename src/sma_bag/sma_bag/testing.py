@@ -43,8 +43,8 @@ T0 = 10**18
 def write_bag(path: Path, n: int = 50, period_ns: int = 20_000_000, t0: int = T0,
               **writer_kwargs) -> Path:
     """A bag with ``n`` JointStates on /js and ``n`` Strings on /chat, ``period_ns`` apart."""
-    from sma_bringup.bag.qos import QosProfile
-    from sma_bringup.bag.writer import BagWriter
+    from sma_bag.qos import QosProfile
+    from sma_bag.writer import BagWriter
 
     with BagWriter(path, **writer_kwargs) as writer:
         writer.add_topic('/js', 'sensor_msgs/msg/JointState', [QosProfile(history='unknown',

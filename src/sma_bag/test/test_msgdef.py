@@ -7,10 +7,10 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.typesys import Stores, get_typestore
 
-from sma_bringup.bag import msgdef
-from sma_bringup.bag.errors import MessageDefinitionError
+from sma_bag import msgdef
+from sma_bag.errors import MessageDefinitionError
 
-from sma_bringup.bag.testing import joint_state
+from sma_bag.testing import joint_state
 
 TYPES = ['std_msgs/msg/String', 'sensor_msgs/msg/JointState', 'geometry_msgs/msg/PoseStamped',
          'nav_msgs/msg/Path', 'visualization_msgs/msg/MarkerArray',
@@ -70,7 +70,7 @@ def test_core_bag_modules_do_not_import_rclpy():
     import subprocess
     import sys
     code = ('import sys\n'
-            'import sma_bringup.bag, sma_bringup.recover\n'
+            'import sma_bag, sma_bag.recovery, sma_bag.info, sma_bag.selection\n'
             'assert "rclpy" not in sys.modules, sorted(m for m in sys.modules if "rcl" in m)\n')
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                             timeout=60)

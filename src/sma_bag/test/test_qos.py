@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from sma_bringup.bag import qos as bq
-from sma_bringup.bag.errors import QosError
+from sma_bag import qos as bq
+from sma_bag.errors import QosError
 
 INF = {'sec': 9223372036, 'nsec': 854775807}
 

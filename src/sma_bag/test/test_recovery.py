@@ -9,12 +9,12 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.rosbag2 import Reader
 
-from sma_bringup.bag.errors import BagFormatError, BagNotFoundError
-from sma_bringup.bag.recovery import recover_bag, scan_mcap
-from sma_bringup.bag.writer import BagWriter
-from sma_bringup.bag.qos import QosProfile
+from sma_bag.errors import BagFormatError, BagNotFoundError
+from sma_bag.recovery import recover_bag, scan_mcap
+from sma_bag.writer import BagWriter
+from sma_bag.qos import QosProfile
 
-from sma_bringup.bag.testing import deserialize, joint_state
+from sma_bag.testing import deserialize, joint_state
 
 
 def _killed_bag(tmp_path, cut_fraction: float):

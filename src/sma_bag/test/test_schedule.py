@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from sma_bringup.bag.schedule import PlaybackSchedule
+from sma_bag.schedule import PlaybackSchedule
 
 
 class FakeClock:
