@@ -9,9 +9,9 @@
 
   <exec_depend>sma_description</exec_depend>
   <exec_depend>sma_common</exec_depend>
-  <exec_depend>sma_hardware_interface</exec_depend>
   <exec_depend>sma_bag</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
+  <!-- the sim runner and the demo run the driver on the simulated hardware (backend sim) -->
   <exec_depend>sma_sim_hw</exec_depend>
   <exec_depend>sma_driver</exec_depend>
   <exec_depend>sma_control</exec_depend>
@@ -31,6 +31,7 @@
   <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- foxglove-sdk (the live bridge) has no rosdep key: pinned in requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>

@@ -21,10 +21,13 @@
   <!-- the calibration tool: the simulator is its default source, rosbags reads recorded bags -->
   <exec_depend>sma_sim_hw</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

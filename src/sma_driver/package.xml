@@ -21,12 +21,17 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-smbus2</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <!-- the tests run the driver on the simulated hardware (backend sim, bus emulated) -->
+  <!-- the tests run the driver on the simulated hardware (backend sim, bus emulated) and
+       close the shipped control loops through the firmware image -->
   <test_depend>sma_sim_hw</test_depend>
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-scipy</test_depend>
+  <test_depend>python3-yaml</test_depend>
+  <test_depend>sma_control</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
