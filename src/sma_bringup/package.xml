@@ -35,8 +35,7 @@
   <!-- foxglove-sdk (the live bridge) has no rosdep key: pinned in requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-flake8</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

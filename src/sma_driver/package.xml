@@ -24,11 +24,10 @@
   <exec_depend>rcl_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-flake8</test_depend>
   <!-- the tests run the driver on the simulated hardware (backend sim, bus emulated) and
        close the shipped control loops through the firmware image -->
   <test_depend>sma_sim_hw</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-scipy</test_depend>
   <test_depend>python3-yaml</test_depend>
   <test_depend>sma_control</test_depend>

@@ -17,8 +17,7 @@
   <exec_depend>python3-serial</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-flake8</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-smbus2</test_depend>
 

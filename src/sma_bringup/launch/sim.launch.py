@@ -23,7 +23,7 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, Pyth
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-#: Topics recorded with ``record:=DIR`` (the topic contract of DESIGN.md).
+#: Topics recorded with ``record:=DIR`` (the topic contract, docs/DESIGN.md).
 RECORD_TOPICS = ['wire_states', 'current_command', 'wire_strain', 'sections', 'tip_pose',
                  'backbone', 'markers', 'sim/sections', 'sim/tip_pose', '/diagnostics',
                  'setpoint/sections']
