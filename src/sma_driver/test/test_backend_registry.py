@@ -16,7 +16,7 @@ def test_the_shipped_backends_and_the_emulated_bus_are_registered():
     assert {'sim', 'serial', 'i2c'} <= set(backend_names())
     assert 'emulated' in i2c_bus_names()
     assert backend_class('serial').__module__ == 'sma_driver.backends.serial'
-    assert backend_class('i2c').__module__ == 'sma_driver.backends.i2c'
+    assert backend_class('i2c').__module__.startswith('sma_driver.backends.i2c')
     assert backend_class('sim').__module__ == 'sma_sim_hw.sim_backend'
 
 

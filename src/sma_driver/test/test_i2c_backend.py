@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from sma_hardware_interface import Backend, HealthLevel
-from sma_driver.backends.i2c import I2cBackend, calibration_value, nice_current_lsb
+from sma_driver.backends.i2c import (ChannelFault, I2cBackend, calibration_value,
+                                     nice_current_lsb)
 from sma_hardware_interface.errors import BackendError, CommandRejected
 from sma_description import load_robot
 
@@ -218,6 +219,30 @@ def test_isolated_wire_recovers_when_its_chip_answers_again(opened):
     opened.set_currents(np.array([0.0, 0.0, 0.2]))
     settle(opened)
     assert opened.sample().current[2] == pytest.approx(0.2, abs=0.001)
+
+
+def test_isolations_name_the_chip_fault_not_a_text(opened):
+    assert opened.isolations == (None, None, None)
+    opened.rig.bus.set_nack(0x41)
+    opened.sample()
+    fault = opened.isolations[1]
+    assert fault.fault is ChannelFault.MONITOR_SILENT and not fault.on_dac
+    assert '0x41' in str(fault) and opened.isolations[0] is None
+
+
+def test_a_silent_dac_isolates_its_channels_as_a_dac_fault():
+    tendril = load_robot('atbr_tendril')
+    backend = I2cBackend(tendril, bus='emulated')
+    backend.open()
+    try:
+        backend.rig.stop()
+        backend.rig.bus.set_nack(0x61)                           # channels 4..7
+        backend.set_currents(np.full(15, 0.5))
+        kinds = {k: i.fault for k, i in enumerate(backend.isolations) if i is not None}
+        assert kinds == {k: ChannelFault.DAC_SILENT for k in (4, 5, 6, 7)}
+        assert all(backend.isolations[k].on_dac for k in kinds)
+    finally:
+        backend.close()
 
 
 def test_nacked_dac_isolates_its_four_channels_only():

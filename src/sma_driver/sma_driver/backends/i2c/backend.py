@@ -1,4 +1,7 @@
-"""I2C backend: per-wire INA219/INA226 monitors and MCP4728 DACs driving current sources.
+"""The I2C backend: per-wire INA219/INA226 monitors and MCP4728 DACs driving current sources.
+
+The chips' register maps and bring-up are in :mod:`.ina` and :mod:`.mcp4728`; why a channel is
+held at zero is a :class:`~.faults.ChannelFault`.
 
 The hardware (wiring, addresses, register settings, calibration maths) is documented for
 builders in ``sma_driver/I2C.md``. In short, wire k is fed by a voltage-controlled current
@@ -12,13 +15,7 @@ emulators of :mod:`sma_sim_hw.i2c`, backed by the robot physics running in real 
 thread); the emulated hardware is then :attr:`I2cBackend.rig` (faults can be injected there).
 This module does not import the simulator.
 
-Sample consistency: the monitors load every result register at once at the end of a
-conversion, and sample shunt and bus voltage at different times within it. A sample therefore
-reads the current on both sides of the bus voltage and retries when a conversion completed in
-between. At a DAC step the monitor is halted (power-down mode) before the DAC write and its
-conversion restarted after it, so no conversion straddles the step and the readings stay usable;
-only after a step that comes before the last restarted conversion has completed is the
-resistance discarded until the conversion-ready flag shows the new one; see ``I2C.md``.
+Sample consistency across DAC steps: :mod:`.consistency`.
 
 Byte order: the INA registers are sent MSB first, while SMBus word transfers put the first byte
 in the low half of the word; every word read and write here swaps bytes, as any smbus2 code for
@@ -27,7 +24,6 @@ these chips must.
 
 from __future__ import annotations
 
-import errno
 import math
 import time
 from typing import Any, Mapping, Sequence
@@ -37,39 +33,12 @@ from numpy.typing import NDArray
 from sma_hardware_interface import (BackendError, CommandRejected, Health, HealthLevel, Sample,
                                     i2c_bus_factory, i2c_bus_names)
 
-from ..errors import DriverConfigError
+from ...errors import DriverConfigError
+from .consistency import StepConsistency
+from .faults import ChannelFault, Isolation
+from .ina import MONITORS, NACK_ERRNOS, MonitorSetup, configure_monitor, s16, swap
+from .mcp4728 import DAC_FULL_CODE, MCP4728_VREF, configure_dac, dac_bytes
 
-MONITORS = ('ina219', 'ina226')
-#: Relative resistance error [-] a conversion that straddles a DAC step may carry; at a larger
-#: step the conversion is restarted after it, or, where that cannot be done, the straddling
-#: conversion is discarded (resistance NaN until a clean one is read).
-STEP_TOLERANCE = 1e-3
-CONVERSION_READY = {'ina219': 0x0002, 'ina226': 0x0008}   # CNVR (bus reg.), CVRF (mask/enable)
-#: After a DAC step, readings are clean once this many typical conversion cycles have passed
-#: (two, each allowed 50 % longer than typical), whatever the ready flag has shown.
-SETTLE_CYCLES = 3.0
-#: A conversion restarted after a DAC step has completed once this many typical cycles have
-#: passed (one cycle, 50 % longer than typical), whatever the ready flag has shown.
-RESTART_CYCLES = 1.5
-MODE_BITS = 0x0007                  # config bits 2..0; 000 = power-down (conversions halted)
-NACK_ERRNOS = (errno.EREMOTEIO, errno.ENXIO)
-
-# INA register map (both chips unless noted).
-REG_CONFIG, REG_SHUNT, REG_BUS, REG_POWER, REG_CURRENT, REG_CALIBRATION = range(6)
-REG_MASK_ENABLE, REG_ALERT_LIMIT = 0x06, 0x07          # INA226
-REG_MANUFACTURER_ID, REG_DIE_ID = 0xFE, 0xFF           # INA226
-INA226_IDS = (0x5449, 0x2260)
-INA_RESET_CONFIG = {'ina219': 0x399F, 'ina226': 0x4127}
-
-# Datasheet constants: (shunt LSB [V], bus LSB [V], calibration constant, current divisor).
-INA_CONSTANTS = {'ina219': (10e-6, 4e-3, 0.04096), 'ina226': (2.5e-6, 1.25e-3, 0.00512)}
-INA226_AVERAGES = (1, 4, 16, 64, 128, 256, 512, 1024)
-INA226_CONVERSION_TIMES = (140e-6, 204e-6, 332e-6, 588e-6, 1.1e-3, 2.116e-3, 4.156e-3, 8.244e-3)
-INA219_AVERAGES = (1, 2, 4, 8, 16, 32, 64, 128)
-INA219_PGA_RANGES = (0.04, 0.08, 0.16, 0.32)           # V, PG = 0..3
-
-MCP4728_VREF = 2.048                                   # V, internal reference
-DAC_FULL_CODE = 4095
 DEFAULTS: dict[str, Any] = {
     'shunt_resistance': 0.05,       # Ω
     'transconductance': 0.5,        # A/V (R_sense = 2 Ω)
@@ -88,107 +57,7 @@ DEFAULTS: dict[str, Any] = {
 DEBOUNCE = 3                        # consecutive implausible samples before a channel is flagged
 
 
-def _swap(word: int) -> int:
-    """Swap the two bytes of a 16-bit word (SMBus little-endian <-> INA big-endian)."""
-    return ((word & 0xFF) << 8) | ((word >> 8) & 0xFF)
-
-
-def _s16(value: int) -> int:
-    return value - 0x10000 if value & 0x8000 else value
-
-
-def nice_current_lsb(minimum: float) -> float:
-    """The smallest 1-2-5 decade value >= ``minimum`` [A] (a round Current_LSB)."""
-    if not (math.isfinite(minimum) and minimum > 0.0):
-        raise DriverConfigError(f'minimum current LSB must be > 0, got {minimum!r}')
-    exponent = math.floor(math.log10(minimum))
-    for mantissa in (1.0, 2.0, 5.0, 10.0):
-        value = mantissa * 10.0 ** exponent
-        if value >= minimum * (1.0 - 1e-9):
-            return value
-    return 10.0 ** (exponent + 1)  # pragma: no cover - the loop always returns
-
-
-def calibration_value(monitor: str, current_lsb: float, shunt_resistance: float) -> int:
-    """CAL register value: trunc(k / (Current_LSB R_shunt)), k = 0.04096 (INA219), 0.00512 (226).
-
-    Raises
-    ------
-    ValueError
-        When the value does not fit the register (bit 0 of the INA219's and bit 15 of the
-        INA226's are not usable).
-    """
-    k = INA_CONSTANTS[monitor][2]
-    cal = int(k / (current_lsb * shunt_resistance) * (1.0 + 1e-12))
-    high = 0xFFFE if monitor == 'ina219' else 0x7FFF
-    if not 1 <= cal <= high:
-        raise DriverConfigError(
-            f'{monitor} calibration {cal!r} out of range for Current_LSB '
-            f'{current_lsb!r} A and R_shunt {shunt_resistance!r} Ω')
-    if monitor == 'ina219':
-        cal &= 0xFFFE
-    return cal
-
-
-class _MonitorSetup:
-    """Register settings of the monitors, computed once from the parameters."""
-
-    def __init__(self, monitor: str, shunt: float, max_current: float, averaging: int | None,
-                 conversion_time: float | None, bus_range: int):
-        self.monitor = monitor
-        self.shunt_lsb, self.bus_lsb, _ = INA_CONSTANTS[monitor]
-        if monitor == 'ina226':
-            n = 4 if averaging is None else averaging
-            ct = 588e-6 if conversion_time is None else conversion_time
-            if n not in INA226_AVERAGES:
-                raise DriverConfigError(
-                    f'INA226 averaging must be one of {INA226_AVERAGES}, got {n!r}')
-            matches = [i for i, t in enumerate(INA226_CONVERSION_TIMES)
-                       if abs(t - ct) <= 0.01 * t]
-            if not matches:
-                raise DriverConfigError(
-                    f'INA226 conversion_time must be one of '
-                    f'{INA226_CONVERSION_TIMES} s, got {ct!r}')
-            ct_code = matches[0]
-            self.config = (0x4000 | INA226_AVERAGES.index(n) << 9 | ct_code << 6
-                           | ct_code << 3 | 0x7)
-            self.cycle = n * 2 * INA226_CONVERSION_TIMES[ct_code]
-            self.straddle_share = 1.0 / n      # shunt and bus samples alternate n times
-            full_scale = 0x7FFF * self.shunt_lsb
-        else:
-            n = 4 if averaging is None else averaging
-            if n not in INA219_AVERAGES:
-                raise DriverConfigError(
-                    f'INA219 averaging must be one of {INA219_AVERAGES}, got {n!r}')
-            if conversion_time is not None and abs(conversion_time - 532e-6) > 5e-6:
-                raise DriverConfigError(
-                    f'INA219 12-bit conversion_time is 532e-6 s, '
-                    f'got {conversion_time!r}')
-            if bus_range not in (16, 32):
-                raise DriverConfigError(f'INA219 bus_range must be 16 or 32 V, got {bus_range!r}')
-            adc = 0b0011 if n == 1 else 0b1000 | INA219_AVERAGES.index(n)
-            need = 1.1 * max_current * shunt
-            pg = next((i for i, r in enumerate(INA219_PGA_RANGES) if r >= need), None)
-            if pg is None:
-                raise DriverConfigError(
-                    f'INA219 cannot measure {max_current!r} A on a {shunt!r} Ω '
-                    f'shunt (> 320 mV)')
-            self.config = ((1 << 13 if bus_range == 32 else 0) | pg << 11 | adc << 7
-                           | adc << 3 | 0x7)
-            per_adc = {1: 532e-6, 2: 1.06e-3, 4: 2.13e-3, 8: 4.26e-3, 16: 8.51e-3,
-                       32: 17.02e-3, 64: 34.05e-3, 128: 68.10e-3}[n]
-            self.cycle = 2 * per_adc
-            self.straddle_share = 1.0          # all shunt samples, then all bus samples
-            full_scale = INA219_PGA_RANGES[pg]
-        if max_current * shunt > full_scale:
-            raise DriverConfigError(
-                f'{monitor} shunt range {full_scale!r} V is below '
-                f'{max_current!r} A x {shunt!r} Ω')
-        self.current_lsb = nice_current_lsb(full_scale / shunt / 32768.0)
-        self.calibration = calibration_value(monitor, self.current_lsb, shunt)
-
-
-class I2cBackend:
+class I2cBackend(StepConsistency):
     """Backend on an I2C bus of INA219/INA226 monitors and MCP4728 DACs.
 
     Parameters
@@ -249,9 +118,9 @@ class I2cBackend:
         self.compliance_voltage = float(cfg['compliance_voltage'])
         self.seed = int(cfg['seed'])
         self.retry_samples = int(cfg['retry_samples'])
-        self.setup = _MonitorSetup(monitor, self.shunt_resistance, float(self.max_current.max()),
-                                   cfg['averaging'], cfg['conversion_time'],
-                                   int(cfg['bus_range']))
+        self.setup = MonitorSetup(monitor, self.shunt_resistance, float(self.max_current.max()),
+                                  cfg['averaging'], cfg['conversion_time'],
+                                  int(cfg['bus_range']))
         gain = cfg['dac_gain']
         if gain is None:
             gain = 1 if self.max_current.max() <= self._dac_full_scale(1) else 2
@@ -285,7 +154,7 @@ class I2cBackend:
         self._restarting = [False] * n  # a conversion restarted at a step, not seen completed
         self._restart_time = np.zeros(n)  # s, hardware time of that restart
         self._commanded = np.zeros(n)
-        self._isolated: list[str] = [''] * n           # reason, '' when live
+        self._isolated: list[Isolation | None] = [None] * n   # None while the channel is live
         self._implausible = [''] * n
         self._implausible_count = [0] * n
         self._shorted: list[str] = [''] * n            # latched short, '' when none
@@ -326,18 +195,16 @@ class I2cBackend:
             raise self._bus_error(exc, what) from exc
 
     def _read_reg(self, address: int, register: int) -> int:
-        return _swap(self._bus.read_word_data(address, register))
+        return swap(self._bus.read_word_data(address, register))
 
     def _write_reg(self, address: int, register: int, value: int) -> None:
-        self._bus.write_word_data(address, register, _swap(value))
+        self._bus.write_word_data(address, register, swap(value))
 
     def _dac_channels(self, address: int) -> list[int]:
         return [k for k, (_, dac, _) in enumerate(self.wiring) if dac == address]
 
     def _dac_bytes(self, channel: int, code: int, pd: int = 0) -> list[int]:
-        return [0x40 | channel << 1,                                  # multi-write, UDAC = 0
-                0x80 | pd << 5 | (self.dac_gain - 1) << 4 | (code >> 8) & 0xF,
-                code & 0xFF]
+        return dac_bytes(channel, code, self.dac_gain, pd)
 
     def _write_dac(self, address: int, pd: int = 0) -> None:
         """Send every channel of the DAC at ``address`` its code; a channel stepping by more
@@ -359,141 +226,26 @@ class I2cBackend:
         for k, code in sent.items():
             self._dac_sent(k, code, restarted=k in halted)
 
-    def _is_step(self, k: int, code: int) -> bool:
-        """Whether a conversion straddling channel k's change to ``code`` could be off by more
-        than STEP_TOLERANCE: shunt and bus weigh an instant by at most ``straddle_share``
-        apart, so the error is at most share x |step| / the smaller current."""
-        old = int(self._dac_codes[k])
-        return abs(code - old) * self.setup.straddle_share > STEP_TOLERANCE * min(code, old)
-
-    def _halt_for_step(self, k: int, code: int) -> bool:
-        """Before a DAC write: halt channel k's monitor (power-down mode) if ``code`` is a step;
-        True when halted.
-
-        Halted, the monitor keeps the result registers of its last completed conversion,
-        which ended before the step, and the conversion restarted after the write
-        (:meth:`_restart_conversion`) begins after it, so no conversion straddles the step.
-        The registers are clean then unless the channel was already discarding readings after
-        an earlier step, or the conversion restarted at its last step has not completed (its
-        ready flag is read now): then they may hold a straddling conversion, or one from
-        before that restart, and readings are discarded until the restarted conversion is
-        seen.
-        """
-        if not self._is_step(k, code) or self._isolated[k]:
-            return False
-        address = self.wiring[k][0]
-        try:
-            clean = not self._settling[k]
-            if clean and self._restarting[k] and not self._restart_done(k):
-                flags = (self._read_reg(address, REG_MASK_ENABLE) if self.monitor == 'ina226'
-                         else self._read_reg(address, REG_BUS))
-                clean = bool(flags & CONVERSION_READY[self.monitor])
-            self._write_reg(address, REG_CONFIG, self.setup.config & ~MODE_BITS)
-        except OSError as exc:
-            self._guard(exc, f'monitor 0x{address:02x}')
-            return False
-        self._settling[k] = 0 if clean else 1
-        return True
-
-    def _restart_done(self, k: int) -> bool:
-        """Whether channel k's restarted conversion has completed by the clock (RESTART_CYCLES
-        after the restart)."""
-        return (self._hardware_time() - self._restart_time[k]
-                >= RESTART_CYCLES * self.setup.cycle)
-
-    def _restart_conversion(self, k: int) -> None:
-        """After the DAC write: restart channel k's conversions (the configuration write starts
-        a new cycle and clears the ready flag, so the next flag seen is the restarted
-        conversion's)."""
-        address = self.wiring[k][0]
-        self._restarting[k] = True
-        self._restart_time[k] = self._step_time[k] = self._hardware_time()
-        try:
-            self._write_reg(address, REG_CONFIG, self.setup.config)
-        except OSError as exc:
-            self._guard(exc, f'monitor 0x{address:02x}')
-
-    def _dac_sent(self, k: int, code: int, restarted: bool = False) -> None:
-        """Channel k's DAC now holds ``code``: after a step (:meth:`_is_step`) that was not
-        ``restarted`` around, its next conversion may straddle it.
-
-        Then the monitor's conversion-ready flag is cleared, after the write, and the
-        resistance is discarded until the flag has been seen set twice: the first conversion
-        to complete after the clear may still have started before the step, the second
-        cannot. Two cycles after the clear (SETTLE_CYCLES, with margin) the readings are clean
-        whatever the flag showed.
-        """
-        step = self._is_step(k, code)
-        self._dac_codes[k] = code
-        if not step or restarted:
-            return
-        self._settling[k] = 2
-        address = self.wiring[k][0]
-        self._step_time[k] = self._hardware_time()
-        try:
-            if self.monitor == 'ina226':
-                self._read_reg(address, REG_MASK_ENABLE)              # clears CVRF
-            else:
-                # the datasheet clears CNVR by a power read; some parts are reported to clear
-                # it by a bus-voltage read: do both
-                self._read_reg(address, REG_POWER)
-                self._read_reg(address, REG_BUS)
-        except OSError as exc:
-            self._guard(exc, f'monitor 0x{address:02x}')
-
-    def _read_dac(self, address: int) -> bytes:
-        from smbus2 import i2c_msg
-
-        msg = i2c_msg.read(address, 24)
-        self._bus.i2c_rdwr(msg)
-        return bytes(msg.buf[:24])
-
     # chip setup -----------------------------------------------------------------------------
     def _configure_monitor(self, k: int) -> None:
-        """Reset, identify, configure and calibrate the monitor of channel k (raises OSError)."""
+        """Reset, identify, configure and calibrate the monitor of channel k (raises OSError,
+        LookupError)."""
         address = self.wiring[k][0]
-        self._write_reg(address, REG_CONFIG, 0x8000)                  # RST
-        reset_value = self._read_reg(address, REG_CONFIG)
-        expected = INA_RESET_CONFIG[self.monitor]
-        if reset_value != expected:                                   # INA219: the only id
-            raise LookupError(f'not an {self.monitor.upper()} at 0x{address:02x}: config '
-                              f'reads 0x{reset_value:04x} after reset, expected '
-                              f'0x{expected:04x}')
-        if self.monitor == 'ina226':
-            ids = (self._read_reg(address, REG_MANUFACTURER_ID),
-                   self._read_reg(address, REG_DIE_ID))
-            if ids != INA226_IDS:
-                raise LookupError(f'not an INA226 at 0x{address:02x}: ids '
-                                  f'0x{ids[0]:04x}/0x{ids[1]:04x}')
-        self._write_reg(address, REG_CALIBRATION, self.setup.calibration)
-        self._write_reg(address, REG_CONFIG, self.setup.config)
-        config = self._read_reg(address, REG_CONFIG)
-        cal = self._read_reg(address, REG_CALIBRATION)
-        if (config, cal) != (self.setup.config, self.setup.calibration):
-            raise LookupError(f'monitor 0x{address:02x} read back config 0x{config:04x} and '
-                              f'calibration 0x{cal:04x}, wrote 0x{self.setup.config:04x} and '
-                              f'0x{self.setup.calibration:04x}')
+        configure_monitor(lambda reg: self._read_reg(address, reg),
+                          lambda reg, value: self._write_reg(address, reg, value),
+                          address, self.monitor, self.setup)
 
     def _configure_dac(self, address: int) -> None:
-        """Zero the DAC's outputs and make its EEPROM power up at zero (raises OSError)."""
-        self._write_dac(address)
-        readback = self._read_dac(address)
-        if readback[0] & 0x07 != address & 0x07:
-            raise LookupError(f'MCP4728 at 0x{address:02x} reports address bits '
-                              f'{readback[0] & 0x07!r}')
-        safe = [0x80 | 0x1 << 5 | (self.dac_gain - 1) << 4, 0x00]    # code 0, 1 k to ground
-        eeprom = [tuple(readback[6 * c + 4:6 * c + 6]) for c in range(4)]
-        if any(e != tuple(safe) for e in eeprom):
-            self._bus.write_i2c_block_data(address, 0x50, safe * 4)  # sequential from A
-            deadline = time.monotonic() + 0.2
-            while not self._read_dac(address)[0] & 0x80:             # RDY/BSY
-                if time.monotonic() > deadline:
-                    raise LookupError(f'MCP4728 at 0x{address:02x} EEPROM write did not finish')
-                time.sleep(0.005)
+        """Zero the DAC's outputs and make its EEPROM power up at zero (raises OSError,
+        LookupError)."""
+        configure_dac(self._bus, address, self.dac_gain, lambda: self._write_dac(address))
 
-    def _isolate(self, k: int, reason: str) -> None:
-        self._isolated[k] = reason
+    def _isolate(self, k: int, fault: ChannelFault, reason: str) -> None:
+        self._isolated[k] = Isolation(fault, reason)
         self._codes[k] = 0
+
+    def _isolation_reasons(self) -> str:
+        return '; '.join(sorted({str(i) for i in self._isolated if i is not None}))
 
     def _bring_up(self, channels: Sequence[int]) -> None:
         """Configure the chips of ``channels``; isolate those whose chips fail."""
@@ -504,27 +256,29 @@ class I2cBackend:
             except OSError as exc:
                 self._guard(exc, f'MCP4728 0x{address:02x}')
                 for k in self._dac_channels(address):
-                    self._isolate(k, f'MCP4728 0x{address:02x} not acknowledging ({exc})')
+                    self._isolate(k, ChannelFault.DAC_SILENT,
+                                  f'MCP4728 0x{address:02x} not acknowledging ({exc})')
             except LookupError as exc:
                 for k in self._dac_channels(address):
-                    self._isolate(k, str(exc))
+                    self._isolate(k, ChannelFault.DAC_MISMATCH, str(exc))
         for k in channels:
-            if self._isolated[k].startswith('MCP4728'):
+            if self._isolated[k] is not None and self._isolated[k].on_dac:
                 continue
             try:
                 self._configure_monitor(k)
-                if self._isolated[k]:
+                if self._isolated[k] is not None:
                     # revived: its source takes the current last commanded again
-                    self._isolated[k] = ''
+                    self._isolated[k] = None
                     if not self._shorted[k]:
                         self._codes[k] = int(round(self._commanded[k] / self.current_step))
             except OSError as exc:
                 self._guard(exc, f'monitor 0x{self.wiring[k][0]:02x}')
-                self._isolate(k, f'monitor 0x{self.wiring[k][0]:02x} not acknowledging ({exc})')
+                self._isolate(k, ChannelFault.MONITOR_SILENT,
+                              f'monitor 0x{self.wiring[k][0]:02x} not acknowledging ({exc})')
             except LookupError as exc:
-                self._isolate(k, str(exc))
+                self._isolate(k, ChannelFault.MONITOR_MISMATCH, str(exc))
         for k in channels:
-            if self._isolated[k] and not self._isolated[k].startswith('MCP4728'):
+            if self._isolated[k] is not None and not self._isolated[k].on_dac:
                 self._zero_channel(k)
 
     def _zero_channel(self, k: int) -> None:
@@ -571,7 +325,7 @@ class I2cBackend:
         self._settling = [0] * self.channel_count
         self._restarting = [False] * self.channel_count
         self._commanded[:] = 0.0
-        self._isolated = [''] * self.channel_count
+        self._isolated = [None] * self.channel_count
         self._link_error = ''
         self._opened = True
         try:
@@ -580,7 +334,7 @@ class I2cBackend:
             self.close()
             raise
         if all(self._isolated):
-            reasons = '; '.join(sorted(set(self._isolated)))
+            reasons = self._isolation_reasons()
             self.close()
             raise BackendError(f'I2C bus {self.bus_name!r}: no channel usable: {reasons}')
 
@@ -611,65 +365,26 @@ class I2cBackend:
             self._codes[k] = 0 if self._isolated[k] or self._shorted[k] else codes[k]
         for address in sorted({dac for _, dac, _ in self.wiring}):
             members = self._dac_channels(address)
-            if all(self._isolated[k].startswith('MCP4728') for k in members):
+            if all(self._isolated[k] is not None and self._isolated[k].on_dac for k in members):
                 continue
             try:
                 self._write_dac(address)
             except OSError as exc:
                 self._guard(exc, f'MCP4728 0x{address:02x}')
                 for k in members:
-                    self._isolate(k, f'MCP4728 0x{address:02x} not acknowledging ({exc})')
+                    self._isolate(k, ChannelFault.DAC_SILENT,
+                                  f'MCP4728 0x{address:02x} not acknowledging ({exc})')
         self._check_alive()
 
     def _check_alive(self) -> None:
         if all(self._isolated):
-            reasons = '; '.join(sorted(set(self._isolated)))
+            reasons = self._isolation_reasons()
             self._link_error = f'no chip answers: {reasons}'
             raise BackendError(f'I2C bus {self.bus_name!r}: no channel answers: {reasons}')
 
     def _hardware_time(self) -> float:
         """Time [s] of the hardware: the emulated rig's, else the monotonic clock."""
         return float(self.rig.time) if self.rig is not None else time.monotonic()
-
-    def _read_conversion(self, k: int) -> tuple[int, int, bool]:
-        """(bus register, current register, resistance usable) of channel k (raises OSError).
-
-        Current, bus voltage, current: equal currents mean the bus voltage belongs to a
-        conversion with that current (a conversion completing between two reads changes
-        the current unless it is the same); otherwise bus and current are read once more
-        and must be followed by the same current again. While the channel settles after a
-        DAC step, or its conversion restarted at a step has not been seen completed, the
-        conversion-ready flag is read too (INA226: mask/enable, before the values; INA219:
-        CNVR in the bus register, cleared by a power read after it when set).
-        """
-        address = self.wiring[k][0]
-        ready = False
-        if self._restarting[k] and self._restart_done(k):
-            self._restarting[k] = False
-        watch = self._settling[k] or self._restarting[k]
-        if watch and self.monitor == 'ina226':
-            ready = bool(self._read_reg(address, REG_MASK_ENABLE) & CONVERSION_READY['ina226'])
-        if (self._settling[k] and self._hardware_time() - self._step_time[k]
-                >= SETTLE_CYCLES * self.setup.cycle):
-            self._settling[k] = 0
-        first = self._read_reg(address, REG_CURRENT)
-        bus = self._read_reg(address, REG_BUS)
-        if watch and self.monitor == 'ina219':
-            ready = bool(bus & CONVERSION_READY['ina219'])
-            if ready:
-                # clears CNVR; only once seen, so a conversion completing after the bus read
-                # stays flagged for the next one
-                self._read_reg(address, REG_POWER)
-        current = self._read_reg(address, REG_CURRENT)
-        consistent = current == first
-        if not consistent:
-            bus = self._read_reg(address, REG_BUS)
-            again = self._read_reg(address, REG_CURRENT)
-            consistent = again == current
-        if ready:
-            self._settling[k] = max(self._settling[k] - 1, 0)
-            self._restarting[k] = False
-        return bus, current, consistent and not self._settling[k]
 
     def sample(self) -> Sample:
         """Read bus voltage and current of every live channel, both of one conversion.
@@ -697,13 +412,14 @@ class I2cBackend:
                 bus, raw_current, usable[k] = self._read_conversion(k)
             except OSError as exc:
                 self._guard(exc, f'monitor 0x{address:02x}')
-                self._isolate(k, f'monitor 0x{address:02x} not acknowledging ({exc})')
+                self._isolate(k, ChannelFault.MONITOR_SILENT,
+                              f'monitor 0x{address:02x} not acknowledging ({exc})')
                 self._zero_channel(k)
                 continue
             if self.monitor == 'ina219':
                 bus >>= 3                                             # BD12..BD0
             voltage[k] = bus * self.setup.bus_lsb
-            current[k] = _s16(raw_current) * self.setup.current_lsb
+            current[k] = s16(raw_current) * self.setup.current_lsb
         self._check_alive()
         with np.errstate(divide='ignore', invalid='ignore'):
             resistance = np.where(usable & (np.abs(current) >= self.min_sense_current),
@@ -744,6 +460,13 @@ class I2cBackend:
                     self._zero_channel(k)
             elif not reason:
                 self._implausible[k] = ''
+
+    @property
+    def isolations(self) -> tuple[Isolation | None, ...]:
+        """Per channel: why the backend holds it at zero (an :class:`Isolation`: the chip
+        fault and its reason), or None while it is live. A latched short is not an isolation
+        (:meth:`reset_faults`)."""
+        return tuple(self._isolated)
 
     def reset_faults(self) -> list[str]:
         """Release the latched shorts (the node calls this on ``~/reset``).
