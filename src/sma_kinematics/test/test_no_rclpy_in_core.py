@@ -12,6 +12,8 @@ SRC = Path(__file__).resolve().parents[2]
 # module name; ``ros`` is the rclpy adapter of the bag tools).
 BRINGUP_PROCESS_TOOLS = {'sim', 'robot', 'record', 'play', 'recover', 'demo', 'graph', 'runner',
                          'launch', 'ros'}
+#: The one rclpy adapter module of a library package (by exact module name).
+ADAPTERS = {'sma_bag': {'ros'}}
 
 
 def _is_node_module(package: str, parts: tuple[str, ...]) -> bool:
@@ -21,7 +23,7 @@ def _is_node_module(package: str, parts: tuple[str, ...]) -> bool:
         return True
     if package == 'sma_bringup':
         return any(p in BRINGUP_PROCESS_TOOLS for p in parts)
-    return False
+    return parts == (name,) and name in ADAPTERS.get(package, set())
 
 
 def core_modules() -> list[str]:
@@ -45,9 +47,10 @@ def test_core_modules_are_discovered():
     mods = core_modules()
     for expected in ('sma_kinematics.transforms', 'sma_kinematics.mappings',
                      'sma_kinematics.design', 'sma_description.loader',
-                     'sma_description.material'):
+                     'sma_description.material', 'sma_hardware_interface.registry',
+                     'sma_bag.reader', 'sma_common.process'):
         assert expected in mods
-    assert 'sma_kinematics.kinematics_node' not in mods
+    assert 'sma_kinematics.kinematics_node' not in mods and 'sma_bag.ros' not in mods
 
 
 def test_core_modules_do_not_import_rclpy():
