@@ -54,7 +54,7 @@ def setpoint(robot: str) -> tuple[str, list[str], list[float]] | None:
     if robot == 'goergen_3wire':
         return 'setpoint/wires', ['w1'], [6.95]
     if robot == 'fish_3segment':
-        from sma_kinematics.robot_description import load_robot
+        from sma_description import load_robot
         d = load_robot(robot)
         return ('setpoint/sections', [f'{s}/kappa' for s in d.section_ids],
                 [2.0 * FISH_BETA / d.section(s).length if s == 's1' else 0.0
@@ -123,7 +123,7 @@ class Observer:
 def run_case(rate: float, executor: str, args: argparse.Namespace, env: dict) -> dict:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from sma_kinematics.runtime import set_thread_priority
+    from sma_common import set_thread_priority
     from sensor_msgs.msg import JointState
 
     log_dir = Path(args.log_dir)

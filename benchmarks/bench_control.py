@@ -30,7 +30,7 @@ import numpy as np
 from sma_control.calibration import calibrate, preheat_floor
 from sma_control.feedforward import preset_times
 from sma_control.loop import ControlLoop
-from sma_kinematics.robot_description import load_robot
+from sma_description import load_robot
 from sma_sim_hw.robot_sim import RobotSim
 
 FISH_BETA = math.radians(10.0)    # rad, s1's setpoint in the closed-loop figure

@@ -7,7 +7,11 @@
   <maintainer email="maintainers@sma-continuum.org">SMA continuum robot maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>sma_description</exec_depend>
+  <exec_depend>sma_common</exec_depend>
+  <exec_depend>sma_bag</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
+  <!-- the sim runner and the demo run the driver on the simulated hardware (backend sim) -->
   <exec_depend>sma_sim_hw</exec_depend>
   <exec_depend>sma_driver</exec_depend>
   <exec_depend>sma_control</exec_depend>
@@ -27,11 +31,11 @@
   <exec_depend>python3-rosbags</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <!-- foxglove-sdk (the live bridge) has no rosdep key: pinned in requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-flake8</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -7,6 +7,9 @@
   <maintainer email="maintainers@sma-continuum.org">SMA continuum robot maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>sma_description</exec_depend>
+  <exec_depend>sma_common</exec_depend>
+  <exec_depend>sma_hardware_interface</exec_depend>
   <exec_depend>sma_kinematics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
@@ -14,8 +17,9 @@
   <exec_depend>python3-serial</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-flake8</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <test_depend>python3-smbus2</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -39,7 +39,7 @@ WIRE_IDS = ('w1', 'w2', 'w3')
 def _supervisor(robot: str = 'goergen_3wire'):
     from sma_driver.config import absolute_limits, driver_defaults, wire_thermal_models
     from sma_driver.safety import SafetySupervisor, ThermalGuard
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     d = load_robot(robot)
     df = driver_defaults(d)
@@ -57,7 +57,7 @@ def _supervisor(robot: str = 'goergen_3wire'):
        lowered=st.one_of(st.none(), st.floats(0.01, 0.6)))
 @example(messages=[[]], lowered=0.015625)   # found by hypothesis: a limit below sensing
 def test_driver_command_validation_keeps_output_within_limits(messages, lowered):
-    from sma_driver.errors import CommandRejected
+    from sma_hardware_interface.errors import CommandRejected
 
     d, sup = _supervisor()
     limits = np.array([w.max_current for w in d.wires])
@@ -90,7 +90,7 @@ def test_driver_command_validation_keeps_output_within_limits(messages, lowered)
 @FUZZ
 @given(messages=st.lists(st.lists(ANY_FLOAT, max_size=16), min_size=1, max_size=8))
 def test_driver_relay_limit_holds_for_any_tendril_command(messages):
-    from sma_driver.errors import CommandRejected
+    from sma_hardware_interface.errors import CommandRejected
 
     _, sup = _supervisor('atbr_tendril')
     for k, data in enumerate(messages):
@@ -130,7 +130,7 @@ def test_kinematics_strain_decoder_accepts_or_names_the_reason(names, positions)
 @given(strains=st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3))
 def test_kinematics_inverse_of_any_finite_strains_is_finite_or_rejected(strains):
     from sma_kinematics.mappings import arcs_from_strains
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     d = load_robot('goergen_3wire')
     try:
@@ -146,7 +146,7 @@ def test_kinematics_inverse_of_any_finite_strains_is_finite_or_rejected(strains)
 def goergen_loop_parts():
     from sma_control.loop import LoopConfig, calibration_path
     from sma_control.self_sensing import SelfSensing
-    from sma_kinematics.robot_description import load_robot
+    from sma_description import load_robot
 
     d = load_robot('goergen_3wire')
     sensing = SelfSensing.from_yaml(calibration_path('goergen_3wire.yaml'), d)

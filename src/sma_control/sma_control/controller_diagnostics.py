@@ -5,7 +5,7 @@ node: the worst condition first, counters as values), ``/sma_controller: <wire>`
 (its mode and values) and ``/sma_controller: kinematics`` (whether the kinematics node
 answers ``wire_strain``). Names follow diagnostic_updater's convention (the node's fully
 qualified name and the task: ``/robot1/sma_controller: w1`` in a namespace); ``hardware_id``
-names the robot (:func:`sma_kinematics.parameters.robot_hardware_id`).
+names the robot (:func:`sma_common.parameters.robot_hardware_id`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from sma_kinematics.parameters import status_name
+from sma_common.parameters import status_name
 
 from .autotune import Autotuner
 from .controller_parameters import ControllerSettings

@@ -16,8 +16,8 @@ from dataclasses import dataclass, replace
 from typing import Any, Callable, Collection, Mapping
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from sma_kinematics.parameters import HARDWARE_ID_TEXT, descriptor
-from sma_kinematics.runtime import EXECUTORS, THREAD_PRIORITY_RANGE
+from sma_common.parameters import HARDWARE_ID_TEXT, descriptor
+from sma_common import EXECUTORS, THREAD_PRIORITY_RANGE
 
 from .errors import ControlConfigError, ControlError
 from .feedforward import TABLE_I_TRIALS, preset_times
@@ -272,7 +272,7 @@ def build_settings(values: Mapping[str, Any], description: Any) -> ControllerSet
 
 
 def check_executor(kind: str) -> str:
-    """``kind`` if it names an executor of :data:`sma_kinematics.runtime.EXECUTORS`.
+    """``kind`` if it names an executor of :data:`sma_common.runtime.EXECUTORS`.
 
     Raises
     ------

@@ -8,10 +8,11 @@ commanded current flows; *deactivate*, *cleanup* and *shutdown* bring every chan
 (cleanup, shutdown) close the hardware. ``autostart`` (default true) walks the node to active.
 
 Every current passes :class:`sma_driver.safety.SafetySupervisor` first. A
-:class:`~sma_driver.errors.BackendError` from any backend call never stops the node: it reports
-ERROR on ``/diagnostics``, commands zero where it can, closes the backend and reopens it with
-exponential backoff (``reconnect_delay`` doubling up to ``reconnect_max_delay``), then resumes
-publishing. See the package README for parameters, topics and services.
+:class:`~sma_hardware_interface.BackendError` from any backend call never stops the node: it
+reports ERROR on ``/diagnostics``, commands zero where it can, closes the backend and reopens
+it with exponential backoff (``reconnect_delay`` doubling up to ``reconnect_max_delay``), then
+resumes publishing. See the package README for parameters (declared in
+:mod:`sma_driver.driver_parameters`), topics and services.
 
 Clocks: the tick, the diagnostics timer, the command watchdog, the thermal estimate, the on-time
 budget and the reconnect timers run on the steady (monotonic) clock, whatever ``use_sim_time``
@@ -28,55 +29,49 @@ from __future__ import annotations
 import array
 import math
 import sys
+import threading
 import time
-from functools import partial
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from sma_kinematics.errors import RobotDescriptionError
+from sma_common import NodeHooks, run_node
+from sma_common.parameters import descriptor as _descriptor
+from sma_common.parameters import integers_as_doubles
+from sma_description import load_robot
+from sma_description.errors import RobotDescriptionError
+from sma_hardware_interface import BackendError, CommandRejected, Health, reset_faults
 from sma_kinematics.messages import quaternion_from_matrix, set_pose
-from sma_kinematics.parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles,
-                                       robot_hardware_id)
-from sma_kinematics.robot_description import load_robot
-from sma_kinematics.runtime import (THREAD_PRIORITY_RANGE, StopSignals, init_ros, make_executor,
-                                    set_thread_priority, spin_until_stopped)
 from sma_kinematics.transforms import tip_transform
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from . import diagnostics
-from .backends import BACKEND_PARAMS, create_backend
-from .backends.base import Health, reset_faults
+from .backends import create_backend
 from .command_message import command_values
-from .config import (AMBIENT_TEMPERATURE_RANGE, BACKEND_NAMES, COMMAND_TIMEOUT_CEILING, EXECUTORS,
-                     ON_TIME_RECOVERY_RANGE, PUBLISH_RATE_RANGE, RECONNECT_DELAY_RANGE,
-                     RECONNECT_MAX_DELAY_RANGE, SIM_LINK_DELAY_RANGE, DriverConfig,
-                     absolute_limits, check_max_current, check_runtime_guard, driver_defaults,
+from .config import (DriverConfig, absolute_limits, check_max_current, check_runtime_guard,
                      validate_config, wire_thermal_models)
-from .errors import BackendError, CommandRejected, DriverConfigError
+from .driver_parameters import declare_driver_parameters
+from .errors import DriverConfigError
 from .safety import SafetySupervisor, ThermalGuard
-from sma_kinematics.parameters import descriptor as _descriptor
 
 NODE_NAME = 'sma_driver'
 OPEN_CIRCUIT_TIME = 0.1     # s a commanded current must be missing before it is reported
 REJECT_LOG_PERIOD = 1.0     # s between log lines about rejected commands
 DIAGNOSTICS_PERIOD = 1.0    # s
-EXIT_BAD_CONFIG = 2
 # A: a measured current within this of zero below it is ADC noise of a unipolar source and is
 # published as 0; a more negative one is published as measured (a wiring fault to see)
 NEGATIVE_NOISE = 0.005
 
-_D, _I, _S, _B = (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER,
-                  ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL)
+_S = ParameterType.PARAMETER_STRING
 
 
 def _float_field(msg: Any, field: str, n: int) -> np.ndarray:
@@ -205,104 +200,9 @@ class DriverNode(LifecycleNode):
 
     # parameters ---------------------------------------------------------------------------
     def _declare_parameters(self, robot: str) -> DriverConfig:
-        d = self.description
-        self._defaults = driver_defaults(d)
-        df = self._defaults
-        ceiling = float(absolute_limits(d).max())
-        p = partial(declare, self)
-        cfg: dict[str, Any] = {'robot': robot}
-        cfg['backend'] = p('backend', 'sim', _descriptor(
-            f'hardware backend, one of {BACKEND_NAMES}', _S, read_only=True)).value
-        cfg['autostart'] = p('autostart', True, _descriptor(
-            'walk the lifecycle to active at start', _B, read_only=True)).value
-        cfg['executor'] = p('executor', 'events', _descriptor(
-            f'executor, one of {EXECUTORS} (events: rclpy.experimental.EventsExecutor)', _S,
-            read_only=True)).value
-        self.hardware_id = robot_hardware_id(
-            p('hardware_id', '', _descriptor(HARDWARE_ID_TEXT, _S, read_only=True)).value,
-            self.get_namespace(), d.id)
-        cfg['thread_priority'] = p('thread_priority', 0, _descriptor(
-            'SCHED_FIFO priority of every thread of the process, 1-99 (0: the normal '
-            'scheduler); needs CAP_SYS_NICE or an rtprio limit', _I, read_only=True,
-            int_range=THREAD_PRIORITY_RANGE)).value
-        cfg['publish_rate'] = p('publish_rate', float(df['publish_rate']), _descriptor(
-            'wire_states rate [Hz]', _D, float_range=PUBLISH_RATE_RANGE)).value
-        cfg['command_timeout'] = p('command_timeout', float(df['command_timeout']), _descriptor(
-            'watchdog [s]: no valid current_command for this long -> commanded currents zero; '
-            f'(0, {COMMAND_TIMEOUT_CEILING}], at runtime never above its start value',
-            _D)).value
-        cfg['sensing_current'] = p('sensing_current', float(df['sensing_current']), _descriptor(
-            'current [A] kept on idle wires to measure resistance; <= every wire limit, at '
-            'runtime never above its start value', _D)).value
-        cfg['max_current'] = p('max_current', ceiling, _descriptor(
-            f'per-wire current limit [A], (0, {ceiling}]: may lower the description limit, '
-            f'never raise it', _D)).value
-        cfg['max_wire_temperature'] = p(
-            'max_wire_temperature', float(df['max_wire_temperature']), _descriptor(
-                'overheat guard: trip a wire whose thermal estimate exceeds this [K]; <= the '
-                f'description ceiling {d.max_wire_temperature_ceiling} K, at runtime never above '
-                'its start value', _D)).value
-        cfg['ambient_temperature'] = p(
-            'ambient_temperature', float(df['ambient_temperature']), _descriptor(
-                'ambient temperature of the thermal estimate [K]; the estimate assumes the '
-                'hotter of this and 293.15 K', _D, read_only=True,
-                float_range=AMBIENT_TEMPERATURE_RANGE)).value
-        cfg['max_on_time'] = p('max_on_time', float(df['max_on_time']), _descriptor(
-            'on-time budget of one channel [s]: continuous current from a rested channel; '
-            '0 = no limit; if nonzero at start, at runtime never raised nor 0', _D)).value
-        cfg['on_time_recovery'] = p(
-            'on_time_recovery', float(df['on_time_recovery']), _descriptor(
-                'time off [s] in which a spent on-time budget drains back to empty; at runtime '
-                'never below its start value', _D, float_range=ON_TIME_RECOVERY_RANGE)).value
-        cfg['reconnect_delay'] = p('reconnect_delay', float(df['reconnect_delay']), _descriptor(
-            'first reconnect delay after a hardware fault [s] (doubles each failure)',
-            _D, float_range=RECONNECT_DELAY_RANGE)).value
-        cfg['reconnect_max_delay'] = p(
-            'reconnect_max_delay', float(df['reconnect_max_delay']), _descriptor(
-                'cap of the reconnect backoff [s]', _D,
-                float_range=RECONNECT_MAX_DELAY_RANGE)).value
-        cfg['sim_truth_rate'] = p('sim_truth_rate', float(df['sim_truth_rate']), _descriptor(
-            'rate of sim/sections and sim/tip_pose [Hz] (sim backend)', _D,
-            read_only=True)).value
-        backend_params = {
-            'physics_rate': p('physics_rate', 1000.0, _descriptor(
-                'sim: physics steps per second [Hz]', _D, read_only=True,
-                float_range=(100.0, 100000.0))).value,
-            'seed': p('seed', 0, _descriptor('sim: measurement-noise seed', _I,
-                                             read_only=True)).value,
-            'physics_mode': p('physics_mode', 'lazy', _descriptor(
-                'sim: lazy (physics advanced to now on each sample, no thread) | thread',
-                _S, read_only=True)).value,
-            'command_latency': p('command_latency', 0.0, _descriptor(
-                'sim: delay [s] of each command on its way to the wires', _D, read_only=True,
-                float_range=SIM_LINK_DELAY_RANGE)).value,
-            'measurement_latency': p('measurement_latency', 0.0, _descriptor(
-                'sim: age [s] of the wires\' state a sample shows', _D, read_only=True,
-                float_range=SIM_LINK_DELAY_RANGE)).value,
-            'jitter': p('jitter', 0.0, _descriptor(
-                'sim: each delay is longer by a uniform draw from [0, jitter] [s]; order kept',
-                _D, read_only=True, float_range=SIM_LINK_DELAY_RANGE)).value,
-            'sample_loss': p('sample_loss', 0.0, _descriptor(
-                'sim: probability that a sample is lost on the link (nothing published)', _D,
-                read_only=True, float_range=(0.0, 0.99))).value,
-            'port': p('port', '/dev/ttyACM0', _descriptor(
-                'serial: device of the current-source board', _S, read_only=True)).value,
-            'baudrate': p('baudrate', 115200, _descriptor(
-                'serial: baud rate [bit/s]', _I, read_only=True,
-                int_range=(1200, 10000000))).value,
-            'bus': p('bus', '1', _descriptor(
-                'i2c: bus number (passed as int) or device path', _S, read_only=True)).value,
-            'monitor': p('monitor', 'ina226', _descriptor(
-                'i2c: current monitor chip (ina219 | ina226)', _S, read_only=True)).value,
-        }
-        p('sim_link_down', False, _descriptor(
-            'sim: fault injection; true makes every backend call fail like an unplugged link',
-            _B))
-        if str(backend_params['bus']).isdigit():
-            backend_params['bus'] = int(backend_params['bus'])
-        cfg['backend_params'] = {k: backend_params[k]
-                                 for k in BACKEND_PARAMS.get(cfg['backend'], ())}
-        return DriverConfig(**cfg)
+        config, self._defaults, self.hardware_id = declare_driver_parameters(
+            self, self.description, robot)
+        return config
 
     def _validate_parameters(self, params: list) -> SetParametersResult:
         try:
@@ -777,7 +677,7 @@ class DriverNode(LifecycleNode):
         return response
 
 
-def autostart(node: DriverNode, stop: StopSignals) -> str:
+def autostart(node: DriverNode, stop: threading.Event) -> str:
     """Configure and activate ``node`` when its ``autostart`` parameter is set (and no stop
     signal came first); why configuring failed, '' when it did not."""
     if node.config.autostart and not stop.is_set():
@@ -789,46 +689,28 @@ def autostart(node: DriverNode, stop: StopSignals) -> str:
     return ''
 
 
+#: The driver's part of a node process (sma_common.run_nodes): autostart before the spin; at
+#: the end every channel is zeroed and the backend closed while the ROS context is still valid.
+PROCESS_HOOKS = NodeHooks(start=autostart, make_safe=DriverNode.release_hardware)
+#: What the constructor raises for a bad robot or parameter (exit 2).
+CONFIG_ERRORS = (RobotDescriptionError, DriverConfigError, KeyError, ParameterException,
+                 ValueError, TypeError)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run sma_driver driver``; returns the exit code.
 
-    SIGINT and SIGTERM only set a flag here (rclpy's own handlers are not installed): the
-    spin loop in this thread ends within one ``spin_once`` timeout, every channel is set to
-    zero and the backend closed while the ROS context is still valid, and the process exits
-    0. With rclpy's handlers the context is shut down from the signal, asynchronously, and a
-    tick or service callback that runs in that window raises on its publisher (exit 1).
+    SIGINT and SIGTERM only set a flag (rclpy's own handlers are not installed): the spin loop
+    ends within one ``spin_once`` timeout, every channel is set to zero and the backend closed
+    while the ROS context is still valid, and the process exits 0. With rclpy's handlers the
+    context is shut down from the signal, asynchronously, and a tick or service callback that
+    runs in that window raises on its publisher (exit 1). A bad robot, parameter or
+    ``--ros-args``, or a backend that cannot be configured, exits 2 with one line on stderr.
+    See :mod:`sma_common.process` for the order of start and teardown.
     """
-    with StopSignals() as stop:
-        if not init_ros('sma_driver', args):
-            return EXIT_BAD_CONFIG
-        node = None
-        executor = None
-        try:
-            try:
-                node = DriverNode()
-            except (RobotDescriptionError, DriverConfigError, KeyError,
-                    rclpy.exceptions.ParameterException, ValueError, TypeError) as exc:
-                print(f'sma_driver: error: {exc}'.splitlines()[0], file=sys.stderr)
-                return EXIT_BAD_CONFIG
-            error = autostart(node, stop)
-            if error:
-                print(f'sma_driver: error: {error}'.splitlines()[0], file=sys.stderr)
-                return EXIT_BAD_CONFIG
-            executor = make_executor(node.config.executor)
-            executor.add_node(node)
-            set_thread_priority(node.config.thread_priority, node.get_logger())
-            spin_until_stopped(executor, stop)
-        finally:
-            if node is not None:
-                node.release_hardware()
-            if executor is not None:
-                # before the node and the context go: an executor left to the collector after
-                # them crashed the process at exit (SIGSEGV while garbage-collecting)
-                executor.shutdown(timeout_sec=1.0)
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-    return 0
+    return run_node(NODE_NAME, args, DriverNode, CONFIG_ERRORS,
+                    lambda node: node.config.executor, PROCESS_HOOKS,
+                    lambda node: node.config.thread_priority)
 
 
 if __name__ == '__main__':
