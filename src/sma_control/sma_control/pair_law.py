@@ -46,6 +46,7 @@ Pure numpy, no ROS. One :class:`ThermalPairLaw` per antagonistic section.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
@@ -248,13 +249,10 @@ class SteadyTable:
             return self._x[0]
         if theta >= th[-1]:
             return self._x[-1]
-        lo, hi = 0, len(th) - 1
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if th[mid] <= theta:
-                lo = mid
-            else:
-                hi = mid
+        if math.isnan(theta):
+            return math.nan
+        lo = bisect_right(th, theta) - 1        # th[lo] <= theta < th[lo + 1]
+        hi = lo + 1
         w = (theta - th[lo]) / (th[hi] - th[lo])
         return self._x[lo] + w * (self._x[hi] - self._x[lo])
 
@@ -315,6 +313,9 @@ class ThermalPairLaw:
         # newest first: per command, _pred after it [W] and the command [A], of both wires
         self._hist = np.zeros((LAG_SAMPLES, 4))
         self._cost = np.zeros(LAG_SAMPLES)      # mean squared current mismatch per lag [A²]
+        self._probe = np.zeros(2)               # the measured currents [A], as an array
+        self._diff = np.zeros((LAG_SAMPLES, 2))  # their mismatch per lag [A], then squared
+        self._miss = np.zeros(LAG_SAMPLES)      # squared mismatch of this sample per lag [A²]
         self._count = 0                         # commands in the history
         self.lag = 0                            # samples: the link delay recognised
 
@@ -366,16 +367,21 @@ class ThermalPairLaw:
                 or math.isnan(self._meas[1]):
             return
         n = self._count
-        cmd = self._hist[:n, 2:]
         ok = (math.isfinite(currents[0]), math.isfinite(currents[1]))
         if ok[0] or ok[1]:
+            # in place on preallocated arrays: a few wires, so numpy's per-call cost is all
+            probe, diff, miss = self._probe, self._diff[:n], self._miss[:n]
+            probe[0], probe[1] = currents
+            np.subtract(self._hist[:n, 2:], probe, out=diff)
+            np.multiply(diff, diff, out=diff)
             if ok[0] and ok[1]:
-                miss = ((cmd - currents) ** 2).sum(axis=1)
+                np.add(diff[:, 0], diff[:, 1], out=miss)
             else:
-                meas = [c if f else 0.0 for c, f in zip(currents, ok)]
-                miss = ((cmd - meas) ** 2 * np.array(ok, dtype=float)).sum(axis=1)
+                miss[:] = diff[:, 0 if ok[0] else 1]    # the wire measured alone
             cost = self._cost[:n]
-            cost += -math.expm1(-dt / LAG_FILTER) * (miss - cost)
+            np.subtract(miss, cost, out=miss)
+            miss *= -math.expm1(-dt / LAG_FILTER)
+            cost += miss
             best = int(cost.argmin())
             if cost[best] < LAG_SWITCH * cost[min(self.lag, n - 1)]:
                 self.lag = best          # clearly better: equal costs (steady commands) keep it
