@@ -15,7 +15,6 @@ No rclpy import here; :mod:`sma_bringup.sim` adds the graph probe.
 
 from __future__ import annotations
 
-import fcntl
 import os
 import re
 import signal
@@ -28,39 +27,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Callable, Mapping, Sequence, TextIO
 
+from sma_common import launching
+from sma_common.launching import LaunchError, executable_path
+
 __all__ = ['RunnerError', 'executable_path', 'ros_environment', 'claim_domain_id',
            'describe_exit', 'ChildSpec', 'Child', 'Supervisor', 'DOMAIN_RANGE']
 
 #: Domain ids the runner claims when ROS_DOMAIN_ID is unset (tests use 120-199, demos 60-79).
 DOMAIN_RANGE = range(100, 120)
-LOCK_DIR = Path('/tmp/sma_ros_domains')
-
-
-class RunnerError(RuntimeError):
-    """A child could not be started, or did not become ready."""
-
-
-def executable_path(package: str, executable: str) -> Path:
-    """Where ``ros2 run package executable`` finds the file: <prefix>/lib/<package>/<exe>.
-
-    Raises
-    ------
-    RunnerError
-        If the package is not in the ament index or has no such executable.
-    """
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-
-    try:
-        prefix = get_package_prefix(package)
-    except PackageNotFoundError:
-        raise RunnerError(f'package {package!r} not found in the ament index '
-                          f'(AMENT_PREFIX_PATH={os.environ.get("AMENT_PREFIX_PATH", "")!r}): '
-                          f'source install/setup.bash') from None
-    path = Path(prefix) / 'lib' / package / executable
-    if not (path.is_file() and os.access(path, os.X_OK)):
-        raise RunnerError(f'package {package!r} has no executable {executable!r} at '
-                          f'{str(path)!r}')
-    return path
+#: The error of every start, readiness and domain-claim failure (raised by
+#: :func:`executable_path` and :func:`claim_domain_id` of :mod:`sma_common.launching` too).
+RunnerError = LaunchError
 
 
 def claim_domain_id(candidates: Sequence[int] = DOMAIN_RANGE) -> tuple[int, IO[str]]:
@@ -68,16 +45,7 @@ def claim_domain_id(candidates: Sequence[int] = DOMAIN_RANGE) -> tuple[int, IO[s
 
     Returns the id and the open lock file; the claim lasts until the file is closed.
     """
-    LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    for domain in candidates:
-        handle = open(LOCK_DIR / f'{domain}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        return domain, handle
-    raise RunnerError(f'no free ROS domain id in {list(candidates)!r}; set ROS_DOMAIN_ID')
+    return launching.claim_domain_id(candidates)
 
 
 def ros_environment(domain_id: int, *, network: bool = False,

@@ -7,6 +7,8 @@
   for every node process; :class:`NodeHooks`; :func:`init_ros`.
 * :mod:`.parameters` -- parameter descriptors with ranges, ``hardware_id``, integers accepted
   for floating-point parameters (imports rcl_interfaces).
+* :mod:`.launching` -- :func:`executable_path` (the file ``ros2 run`` starts),
+  :func:`claim_domain_id` (a ROS domain id of a graph's own): for whoever starts node processes.
 
 rclpy itself is imported inside functions only: importing this package loads no ROS library
 but rcl_interfaces (the messages of the parameter descriptors).
