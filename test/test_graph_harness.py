@@ -8,7 +8,7 @@ import textwrap
 
 import pytest
 
-from conftest import NodeProcess, RosGraph
+from sma_common.testing.graph import NodeProcess, RosGraph
 
 TALKER = textwrap.dedent('''
     import rclpy

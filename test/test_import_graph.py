@@ -4,8 +4,9 @@ The allowed edges between the workspace's packages are written down here, once
 (:data:`ALLOWED`); the README's architecture section shows the same graph (a test compares
 them). Every import of another package -- a workspace package, a ROS package or a Python
 library with a rosdep key -- found anywhere in a package's modules (functions included) must be
-declared in its ``package.xml`` (``depend`` / ``exec_depend``; for its tests also
-``test_depend``), so that ``rosdep install`` on a robot computer installs what the code needs.
+declared in its ``package.xml`` (``depend`` / ``exec_depend``; for its tests and its pytest
+plugins in ``<package>/testing`` also ``test_depend``), so that ``rosdep install`` on a robot
+computer installs what the code needs.
 
 Rules besides the edges: the driver never imports the simulator (only its tests do), the
 controller package imports it only in its calibration tool, and the pure packages (robot
@@ -108,10 +109,13 @@ def _module_name(package: str, path: Path) -> str:
 
 
 def _sources(package: str) -> dict[str, list[Path]]:
+    """The package's modules ('code') and its tests with its pytest plugins ('test': the
+    ``<package>/testing`` modules, which pytest loads and no node imports)."""
     root = SRC / package
-    code = sorted((root / package).rglob('*.py'))
+    testing = root / package / 'testing'
+    code = [p for p in sorted((root / package).rglob('*.py')) if testing not in p.parents]
     tests = sorted((root / 'test').rglob('*.py')) if (root / 'test').is_dir() else []
-    return {'code': code, 'test': tests}
+    return {'code': code, 'test': sorted(testing.rglob('*.py')) + tests}
 
 
 def _declared(package: str) -> dict[str, set[str]]:

@@ -18,4 +18,12 @@ setup(
     description=open('package.xml').read().split('<description>')[1].split('</description>')[0],
     license='Apache-2.0',
     tests_require=['pytest'],
+    # sma_common.testing needs pytest; nothing else of the package does
+    extras_require={'test': ['pytest']},
+    entry_points={
+        # the graph-test harness (fixture ros_graph) for the tests of every package
+        'pytest11': [
+            'sma_ros_graph = sma_common.testing.graph',
+        ],
+    },
 )

@@ -1,6 +1,7 @@
 """Fixtures of the reliability suite: a probe of the whole graph and product nodes in-process.
 
-The root ``conftest.py`` gives every test a private ROS graph (``ros_graph``). This file adds:
+The graph-test harness (:mod:`sma_common.testing.graph`) gives every test a private ROS graph
+(``ros_graph``). This file adds:
 
 * :class:`Probe` (fixture ``probe``): one test-side node that subscribes to ``wire_states``,
   ``/diagnostics``, ``sim/sections``, publishes ``current_command`` and the setpoints, and calls

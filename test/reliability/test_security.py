@@ -9,7 +9,6 @@ every attack goes over DDS from a separate node, as it would from the network.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import subprocess
@@ -313,17 +312,11 @@ def test_controller_safety_parameters_tighten_at_runtime_but_never_weaken(ros_gr
 
 
 # DDS confinement ---------------------------------------------------------------------------
-def _load_root_harness() -> Any:
-    spec = importlib.util.spec_from_file_location('root_harness', ROOT / 'conftest.py')
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.timeout(30)
 def test_harness_child_environment_is_loopback_only(ros_graph):
-    harness = _load_root_harness()
-    env = harness.ros_environment(150)
+    from sma_common.testing.graph import ros_environment
+
+    env = ros_environment(150)
     assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
     assert 'ROS_STATIC_PEERS' not in env and env['ROS_DOMAIN_ID'] == '150'
     proc = ros_graph.start('sma_kinematics', 'kinematics')
@@ -339,10 +332,9 @@ def test_harness_in_test_nodes_are_loopback_only_without_make(tmp_path):
     """``python -m pytest`` straight from a shell that never exported the discovery range:
     the harness's own in-test Context must still be confined to loopback."""
     script = (
-        'import importlib.util, os, pathlib, sys\n'
-        f'spec = importlib.util.spec_from_file_location("h", {str(ROOT / "conftest.py")!r})\n'
-        'h = importlib.util.module_from_spec(spec); spec.loader.exec_module(h)\n'
-        f'g = h.RosGraph(pathlib.Path({str(tmp_path)!r}))\n'
+        'import os, pathlib\n'
+        'from sma_common.testing.graph import RosGraph\n'
+        f'g = RosGraph(pathlib.Path({str(tmp_path)!r}))\n'
         'g.node("confinement_check")\n'
         'print(os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "unset"))\n'
         'g.shutdown()\n')
@@ -352,8 +344,8 @@ def test_harness_in_test_nodes_are_loopback_only_without_make(tmp_path):
                          text=True, timeout=45)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == 'LOCALHOST', (
-        'root conftest.RosGraph.node() creates its rclpy Context with the discovery range of '
-        'the pytest process; unset, Fast DDS discovers over the whole subnet')
+        'sma_common.testing.graph.RosGraph.node() creates its rclpy Context with the discovery '
+        'range of the pytest process; unset, Fast DDS discovers over the whole subnet')
 
 
 @pytest.mark.timeout(30)
