@@ -8,20 +8,14 @@ test process.
 
 from __future__ import annotations
 
-import importlib.util
 import signal
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sma_description import load_robot
+from sma_driver.testing import sequences
 from sma_sim_hw.robot_sim import RobotSim
-
-_spec = importlib.util.spec_from_file_location(
-    'driver_sequences', Path(__file__).with_name('driver_sequences.py'))
-driver_sequences = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(driver_sequences)
 
 SENSING = 0.02          # A, the driver's default sensing current
 ATOL = 0.005            # A: DAC step 0.25 mA, current LSB 50 µA, plus command timing
@@ -32,7 +26,7 @@ def reference_resistance(on_seconds: float) -> tuple[np.ndarray, np.ndarray]:
     sim = RobotSim(load_robot('goergen_3wire'), seed=0)
     rest = sim.truth().resistance.copy()
     for _ in range(int(round(on_seconds / 0.01))):
-        sim.step(np.array([driver_sequences.ON_CURRENT, SENSING, SENSING]), 0.01)
+        sim.step(np.array([sequences.ON_CURRENT, SENSING, SENSING]), 0.01)
     return rest, sim.truth().resistance.copy()
 
 
@@ -43,12 +37,12 @@ def test_i2c_driver_standard_sequence(ros_graph, monitor):
     """Currents through the DACs are measured by the monitors; resistance is the physics'."""
     proc = ros_graph.start('sma_driver', 'driver', params={
         'backend': 'i2c', 'bus': 'emulated', 'monitor': monitor, 'publish_rate': 100.0})
-    summary = driver_sequences.run_standard_sequence(ros_graph, 3)
+    summary = sequences.run_standard_sequence(ros_graph, 3)
     assert summary['names'] == ['w1', 'w2', 'w3']
     np.testing.assert_allclose(summary['idle_effort'], SENSING, atol=ATOL)
-    np.testing.assert_allclose(summary['on_effort'], [driver_sequences.ON_CURRENT, SENSING,
+    np.testing.assert_allclose(summary['on_effort'], [sequences.ON_CURRENT, SENSING,
                                                       SENSING], atol=ATOL)
-    np.testing.assert_allclose(summary['reject_effort'], driver_sequences.ON_CURRENT, atol=ATOL)
+    np.testing.assert_allclose(summary['reject_effort'], sequences.ON_CURRENT, atol=ATOL)
     np.testing.assert_allclose(summary['watchdog_effort'], SENSING, atol=ATOL)
     rest, heated = reference_resistance(1.5)
     # start of the on phase ~ rest; end within 2 % of the independent physics run

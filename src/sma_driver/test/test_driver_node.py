@@ -6,20 +6,15 @@ services and parameters of a running ``ros2 run sma_driver driver``.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import signal
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-_spec = importlib.util.spec_from_file_location(
-    'driver_sequences', Path(__file__).with_name('driver_sequences.py'))
-driver_sequences = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(driver_sequences)
+from sma_driver.testing import sequences
 
 SENSING = 0.02          # A, default sensing current
 ATOL = 0.01             # A, measured current vs applied (ADC LSB 0.25 mA, noise 0.1 mA)
@@ -36,7 +31,7 @@ class Probe:
         from std_srvs.srv import SetBool, Trigger
 
         self.graph = graph
-        self.seq = driver_sequences.WireStatesProbe(graph, name='probe')
+        self.seq = sequences.WireStatesProbe(graph, name='probe')
         self.node = self.seq.node
         self.diags: list[Any] = []
         self.sections: list[Any] = []
@@ -117,9 +112,9 @@ def test_standard_sequence_on_sim_backend(ros_graph):
     """0.3 A on w1: effort 0.3 A, resistance falls, NaN rejected, watchdog ends it; exit 0."""
     proc = start(ros_graph)
     probe = Probe(ros_graph)
-    summary = driver_sequences.run_standard_sequence(ros_graph, 3, probe=probe.seq)
+    summary = sequences.run_standard_sequence(ros_graph, 3, probe=probe.seq)
     assert summary['names'] == ['w1', 'w2', 'w3']
-    driver_sequences.check_standard_summary(summary, SENSING, atol=ATOL)
+    sequences.check_standard_summary(summary, SENSING, atol=ATOL)
     assert proc.stop(sig=signal.SIGINT) == 0
     assert 'Traceback' not in proc.log_path.read_text()
 

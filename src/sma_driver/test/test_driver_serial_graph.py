@@ -9,7 +9,6 @@ independently in the test process.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import signal
 import subprocess
@@ -20,13 +19,9 @@ from typing import Iterator
 import numpy as np
 import pytest
 from sma_description import load_robot
+from sma_driver.testing import sequences
 from sma_sim_hw.avr_board import board_command
 from sma_sim_hw.robot_sim import RobotSim
-
-_spec = importlib.util.spec_from_file_location(
-    'driver_sequences', Path(__file__).with_name('driver_sequences.py'))
-driver_sequences = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(driver_sequences)
 
 SENSING = 0.02          # A, the driver's default sensing current
 # A: sim ADC step 0.25 mA, noise 0.1 mA, protocol LSB 0.1 mA, timing; the image's 10-bit ADC
@@ -71,7 +66,7 @@ def reference_resistance(on_seconds: float) -> tuple[np.ndarray, np.ndarray]:
     sim = RobotSim(load_robot('goergen_3wire'), seed=0)
     rest = sim.truth().resistance.copy()
     for _ in range(int(round(on_seconds / 0.01))):
-        sim.step(np.array([driver_sequences.ON_CURRENT, SENSING, SENSING]), 0.01)
+        sim.step(np.array([sequences.ON_CURRENT, SENSING, SENSING]), 0.01)
     return rest, sim.truth().resistance.copy()
 
 
@@ -82,12 +77,12 @@ def test_serial_driver_standard_sequence(ros_graph, board: Path) -> None:
     """Effort follows the command through the board; resistance is the physics'."""
     proc = ros_graph.start('sma_driver', 'driver', params={
         'backend': 'serial', 'port': str(board), 'baudrate': 1000000, 'publish_rate': 100.0})
-    summary = driver_sequences.run_standard_sequence(ros_graph, 3)
+    summary = sequences.run_standard_sequence(ros_graph, 3)
     assert summary['names'] == ['w1', 'w2', 'w3']
     np.testing.assert_allclose(summary['idle_effort'], SENSING, atol=ATOL)
-    np.testing.assert_allclose(summary['on_effort'], [driver_sequences.ON_CURRENT, SENSING,
+    np.testing.assert_allclose(summary['on_effort'], [sequences.ON_CURRENT, SENSING,
                                                       SENSING], atol=ATOL)
-    np.testing.assert_allclose(summary['reject_effort'], driver_sequences.ON_CURRENT, atol=ATOL)
+    np.testing.assert_allclose(summary['reject_effort'], sequences.ON_CURRENT, atol=ATOL)
     np.testing.assert_allclose(summary['watchdog_effort'], SENSING, atol=ATOL)
     rest, heated = reference_resistance(1.5)
     # Start of the on phase ~ rest; end within 2 % of the independent physics run (the
@@ -109,7 +104,7 @@ def test_serial_driver_survives_a_board_disconnect(ros_graph, board: Path) -> No
     proc = ros_graph.start('sma_driver', 'driver', params={
         'backend': 'serial', 'port': str(board), 'publish_rate': 100.0,
         'reconnect_delay': 0.1, 'reconnect_max_delay': 0.4})
-    probe = driver_sequences.WireStatesProbe(ros_graph)
+    probe = sequences.WireStatesProbe(ros_graph)
     ros_graph.spin_until(lambda: len(probe.messages) > 5, timeout=20.0, message='wire_states')
     ros_graph.spin_until(lambda: not board.exists(), timeout=10.0, message='disconnect')
     t_gone = time.monotonic()

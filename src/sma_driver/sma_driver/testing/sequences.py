@@ -1,13 +1,11 @@
 """A fixed command sequence run against a started driver, for comparing backends.
 
-Import by path from a test (the test directories are not packages)::
+Usage, with the ``ros_graph`` fixture of :mod:`sma_common.testing.graph`::
 
-    import importlib.util, pathlib
-    spec = importlib.util.spec_from_file_location(
-        'driver_sequences', pathlib.Path(__file__).with_name('driver_sequences.py'))
+    from sma_driver.testing import sequences
     ...
-    summary = driver_sequences.run_standard_sequence(ros_graph, n_wires=3)
-    driver_sequences.check_standard_summary(summary, sensing_current=0.02)
+    summary = sequences.run_standard_sequence(ros_graph, n_wires=3)
+    sequences.check_standard_summary(summary, sensing_current=0.02)
 
 The sequence (goergen_3wire-sized, but any robot with >= 1 wire and max_channels_on >= 1 works):
 idle 0.4 s; 0.45 A on the first wire for 1.5 s (re-sent at 20 Hz); a NaN command (must be
