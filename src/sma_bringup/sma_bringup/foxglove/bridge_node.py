@@ -10,6 +10,10 @@ does not hold the graph up). No message is deserialised on this path.
 Client requests (subscribe, advertise, publish) arrive on the SDK's threads; they are queued
 and handled in the executor's thread, in order. Service calls and parameter requests block
 the SDK's thread until the node answers (at most ``service_timeout``).
+
+The forwarding thread is :mod:`.forwarder`, the SDK's listener :mod:`.listener`; the service
+schemas and the parameter value conversions are :mod:`.service_schemas` and
+:mod:`.parameter_values`.
 """
 
 from __future__ import annotations
@@ -17,15 +21,14 @@ from __future__ import annotations
 import queue
 import threading
 from dataclasses import fields
+from functools import partial
 from typing import Any, Callable
 
 import foxglove
-from foxglove import Channel, Parameter, ParameterType, Schema
-from foxglove.websocket import Capability, MessageSchema, Service, ServiceSchema, StatusLevel
-from rcl_interfaces.msg import Parameter as RosParameter
+from foxglove import Channel, Parameter, Schema
+from foxglove.websocket import Capability, Service, StatusLevel
 from rcl_interfaces.msg import ParameterEvent
 from rcl_interfaces.msg import ParameterType as RosType
-from rcl_interfaces.msg import ParameterValue as RosValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -35,91 +38,24 @@ from sma_common.parameters import descriptor
 
 from sma_bag import qos as bq
 from sma_bag.errors import BagError
-from sma_bag.msgdef import service_texts
 from sma_bag.ros import RawWaitSet, from_rclpy, message_class, to_rclpy
 
 from .channels import ChannelSpec, channel_spec, select_topics
 from .config import PARAMETER_TEXT, BridgeConfig, validate_config
+from .forwarder import TAKE_DEPTH, Forwarder, log_function
 from .gating import (CAP_CLIENT_PUBLISH, CAP_PARAMETERS, CAP_SERVICES, DRIVER_NODE,
                      PARAMETER_NODES, PUBLISHABLE_TOPICS, capabilities, check_client_channel,
                      exposure_warning, parameter_key, services, split_parameter_key)
+from .listener import Listener
+from .parameter_values import to_foxglove, to_ros
+from .service_schemas import service_class, service_schema, service_type_name
 
 NODE_NAME = 'sma_foxglove'
-#: Messages taken per subscription per wake-up, and the depth of each raw subscription.
-TAKE_DEPTH = 100
-WAIT_TIMEOUT = 0.05            # s, longest wait of the forwarding thread (reaction to changes)
 _CAPABILITY = {CAP_CLIENT_PUBLISH: Capability.ClientPublish, CAP_SERVICES: Capability.Services,
                CAP_PARAMETERS: Capability.Parameters}
 _KINDS = {bool: RosType.PARAMETER_BOOL, int: RosType.PARAMETER_INTEGER,
           float: RosType.PARAMETER_DOUBLE, str: RosType.PARAMETER_STRING,
           tuple: RosType.PARAMETER_STRING_ARRAY}
-
-
-class Forwarder:
-    """The forwarding thread: raw subscriptions in one wait set, bytes to the channels.
-
-    The executor's thread creates the subscriptions and calls :meth:`replace` with the new
-    set; this thread picks it up within :data:`WAIT_TIMEOUT`, and destroys subscriptions that
-    are no longer forwarded (it is the only thread that waits on them).
-    """
-
-    def __init__(self, context: Any) -> None:
-        self._context = context
-        self._lock = threading.Lock()
-        self._routes: dict[Any, Callable[[bytes, int], None]] = {}
-        self._retired: list[Any] = []
-        self._version = 0
-        self._changed = threading.Event()
-        self._stop = threading.Event()
-        self.forwarded = 0
-        self._thread = threading.Thread(target=self._run, name='foxglove-forward', daemon=True)
-        self._thread.start()
-
-    def replace(self, routes: dict[Any, Callable[[bytes, int], None]],
-                retired: list[Any]) -> None:
-        """Forward ``routes`` (subscription -> log function) from now on; destroy ``retired``."""
-        with self._lock:
-            self._routes = dict(routes)
-            self._retired += retired
-            self._version += 1
-        self._changed.set()
-
-    def _run(self) -> None:
-        version = -1
-        routes: dict[Any, Callable[[bytes, int], None]] = {}
-        wait_set: RawWaitSet | None = None
-        while not self._stop.is_set():
-            if self._version != version:
-                self._changed.clear()
-                with self._lock:
-                    version, routes, retired = self._version, self._routes, self._retired
-                    self._retired = []
-                wait_set = RawWaitSet(self._context, list(routes)) if routes else None
-                for sub in retired:
-                    sub.destroy()
-            if wait_set is None:                 # nothing forwarded: sleep until a change
-                self._changed.wait(1.0)
-                continue
-            for sub in wait_set.wait(WAIT_TIMEOUT):
-                log = routes[sub]
-                for _ in range(TAKE_DEPTH):
-                    item = sub.handle.take_message(sub.msg_type, True)
-                    if item is None:
-                        break
-                    data, info = item
-                    log(data, info.get('received_timestamp') or 0)
-                    self.forwarded += 1
-
-    def close(self) -> None:
-        """Stop the thread and destroy every subscription it held."""
-        self._stop.set()
-        self._changed.set()
-        self._thread.join(timeout=5.0)
-        with self._lock:
-            subs = list(self._routes) + self._retired
-            self._routes, self._retired = {}, []
-        for sub in subs:
-            sub.destroy()
 
 
 class _Topic:
@@ -151,7 +87,7 @@ class FoxgloveBridge(Node):
         self.refused_publish = 0
         self.forwarded_publish = 0
         self._sdk_context = foxglove.Context()
-        self._forwarder = Forwarder(self.context)
+        self._forwarder = Forwarder(partial(RawWaitSet, self.context))
         self._wake = self.create_guard_condition(self._handle_requests)
         self._service_clients = self._make_service_clients(ns)
         self._param_clients = self._make_parameter_clients() if cfg.allow_parameter_read \
@@ -166,7 +102,7 @@ class FoxgloveBridge(Node):
         self.server = foxglove.start_server(
             name=f'{NODE_NAME} {self.get_fully_qualified_name()}', host=cfg.host,
             port=cfg.port, capabilities=[_CAPABILITY[c] for c in capabilities(cfg)],
-            server_listener=_Listener(self), supported_encodings=['cdr'],
+            server_listener=Listener(self), supported_encodings=['cdr'],
             services=self._sdk_services(), context=self._sdk_context,
             message_backlog_size=cfg.message_backlog)
         self.url = f'ws://{cfg.host}:{self.server.port}'
@@ -248,7 +184,7 @@ class FoxgloveBridge(Node):
                                f'{len(infos)} publisher(s))')
 
     def _update_forwarder(self, retired: list[Any]) -> None:
-        routes = {t.subscription: _log_function(t.channel) for t in self._topics.values()
+        routes = {t.subscription: log_function(t.channel) for t in self._topics.values()
                   if t.subscription is not None}
         self._forwarder.replace(routes, retired)
 
@@ -294,7 +230,7 @@ class FoxgloveBridge(Node):
         reason = check_client_channel(topic, encoding, schema_name, self._publishable)
         if reason:
             self._client_channels[(client_id, channel_id)] = None
-            self._status(f'refused: {reason}', StatusLevel.Error)
+            self.status(f'refused: {reason}', StatusLevel.Error)
             self.get_logger().warning(f'client {client_id}: {reason}')
             return
         if topic not in self._setpoint_publishers:
@@ -317,20 +253,21 @@ class FoxgloveBridge(Node):
             deserialize_message(data, JointState)
         except Exception as exc:
             self.refused_publish += 1
-            self._status(f'refused a message on {publisher.topic_name}: not a '
-                         f'sensor_msgs/msg/JointState in CDR ({exc})', StatusLevel.Error)
+            self.status(f'refused a message on {publisher.topic_name}: not a '
+                        f'sensor_msgs/msg/JointState in CDR ({exc})', StatusLevel.Error)
             return
         publisher.publish(data)
         self.forwarded_publish += 1
 
-    def _status(self, text: str, level: Any) -> None:
+    def status(self, text: str, level: Any) -> None:
+        """Send ``text`` to every client as a status message of ``level``."""
         self.server.publish_status(text, level)
 
     # services ------------------------------------------------------------------------------
     def _make_service_clients(self, ns: str) -> dict[str, tuple[Any, type]]:
         out = {}
         for spec in services(self.config):
-            srv_type = _service_class(spec.type_name)
+            srv_type = service_class(spec.type_name)
             name = f'{ns}/{DRIVER_NODE}/{spec.name}'
             out[name] = (self.create_client(srv_type, name), srv_type)
         return out
@@ -340,16 +277,7 @@ class FoxgloveBridge(Node):
             return None
         out = []
         for name, (_client, srv_type) in self._service_clients.items():
-            type_name = _type_name(srv_type)
-            request_text, response_text = service_texts(type_name)
-            schema = ServiceSchema(
-                name=type_name,
-                request=MessageSchema(encoding='cdr', schema=Schema(
-                    name=type_name + '_Request', encoding='ros2msg',
-                    data=request_text.encode())),
-                response=MessageSchema(encoding='cdr', schema=Schema(
-                    name=type_name + '_Response', encoding='ros2msg',
-                    data=response_text.encode())))
+            schema = service_schema(service_type_name(srv_type))
             out.append(Service(name, schema=schema, handler=self._service_handler(name)))
         return out
 
@@ -362,7 +290,7 @@ class FoxgloveBridge(Node):
             except Exception:
                 if srv_type.Request.get_fields_and_field_types():
                     raise ValueError(f'{name}: the request is not a CDR '
-                                     f'{_type_name(srv_type)} request') from None
+                                     f'{service_type_name(srv_type)} request') from None
                 ros_request = srv_type.Request()      # an empty request: any payload
             self.get_logger().info(f'client {request.client_id} calls {name}')
             response = self._call(client, ros_request, name)
@@ -422,36 +350,36 @@ class FoxgloveBridge(Node):
                     self._read_only[parameter_key(node, d.name)] = bool(d.read_only)
             values = self._call(clients['get'], GetParameters.Request(names=node_names), node)
             for name, value in zip(node_names, values.values):
-                out.append(_to_foxglove(parameter_key(node, name), value))
+                out.append(to_foxglove(parameter_key(node, name), value))
         return out
 
     def set_parameters_for_client(self, parameters: list[Parameter]) -> list[Parameter]:
         """Set what the nodes accept; the values afterwards (refusals as status messages)."""
         keys = [p.name for p in parameters]
         if not self.config.allow_parameter_write:
-            self._status('refused: parameter writes are off on this bridge '
-                         '(allow_parameter_write false)', StatusLevel.Error)
+            self.status('refused: parameter writes are off on this bridge '
+                        '(allow_parameter_write false)', StatusLevel.Error)
             return self.get_parameters_for_client(keys)
         for param in parameters:
             try:
                 node, name = split_parameter_key(param.name, set(self._param_clients))
             except KeyError as exc:
-                self._status(f'refused: {exc.args[0]}', StatusLevel.Error)
+                self.status(f'refused: {exc.args[0]}', StatusLevel.Error)
                 continue
             if param.name not in self._read_only:
                 self._describe(node, name)
             if self._read_only.get(param.name, True):
-                self._status(f'refused: {param.name} is read-only (fixed when {node} starts)',
-                             StatusLevel.Error)
+                self.status(f'refused: {param.name} is read-only (fixed when {node} starts)',
+                            StatusLevel.Error)
                 continue
             current = self.get_parameters_for_client([param.name])
-            ros_param = _to_ros(name, param.get_value(), current[0] if current else None)
+            ros_param = to_ros(name, param.get_value(), current[0] if current else None)
             result = self._call(self._param_clients[node]['set'],
                                 SetParameters.Request(parameters=[ros_param]), node)
             outcome = result.results[0]
             if not outcome.successful:
-                self._status(f'refused by {node}: {param.name}: {outcome.reason}',
-                             StatusLevel.Error)
+                self.status(f'refused by {node}: {param.name}: {outcome.reason}',
+                            StatusLevel.Error)
             self.get_logger().info(f'client sets {param.name} = {param.get_value()!r}: '
                                    f'{"done" if outcome.successful else outcome.reason}')
         return self.get_parameters_for_client(keys)
@@ -459,7 +387,7 @@ class FoxgloveBridge(Node):
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         if event.node not in self._param_clients:
             return
-        changed = [_to_foxglove(parameter_key(event.node, p.name), p.value)
+        changed = [to_foxglove(parameter_key(event.node, p.name), p.value)
                    for p in list(event.new_parameters) + list(event.changed_parameters)]
         if changed:
             self.server.publish_parameter_values(changed)
@@ -481,115 +409,5 @@ class FoxgloveBridge(Node):
         super().destroy_node()
 
 
-class _Listener:
-    """The SDK's server listener: requests go to the node's queue; reads answer directly."""
-
-    def __init__(self, bridge: FoxgloveBridge) -> None:
-        self._bridge = bridge
-
-    def on_subscribe(self, client: Any, channel: Any) -> None:
-        self._bridge.post('subscribe', client.id, channel.id)
-
-    def on_unsubscribe(self, client: Any, channel: Any) -> None:
-        self._bridge.post('unsubscribe', client.id, channel.id)
-
-    def on_client_advertise(self, client: Any, channel: Any) -> None:
-        self._bridge.post('advertise', client.id, channel.id, channel.topic, channel.encoding,
-                          channel.schema_name)
-
-    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
-        self._bridge.post('unadvertise', client.id, client_channel_id)
-
-    def on_message_data(self, client: Any, client_channel_id: int, data: bytes) -> None:
-        self._bridge.post('message', client.id, client_channel_id, data)
-
-    def on_get_parameters(self, client: Any, param_names: list[str],
-                          request_id: str | None = None) -> list[Parameter]:
-        return self._answer(self._bridge.get_parameters_for_client, list(param_names))
-
-    def on_set_parameters(self, client: Any, parameters: list[Parameter],
-                          request_id: str | None = None) -> list[Parameter]:
-        return self._answer(self._bridge.set_parameters_for_client, list(parameters))
-
-    def _answer(self, handler: Callable[[list[Any]], list[Parameter]],
-                items: list[Any]) -> list[Parameter]:
-        """A parameter request's answer; a node that fails it becomes a status message."""
-        try:
-            return handler(items)
-        except Exception as exc:
-            self._bridge._status(f'parameters: {exc}', StatusLevel.Error)
-            return []
-
-
 def _no_callback(_msg: Any) -> None:
     """Forwarded subscriptions are taken from by the forwarding thread; never called."""
-
-
-def _log_function(channel: Channel) -> Callable[[bytes, int], None]:
-    base_log = channel.base.log
-
-    def log(data: bytes, received_ns: int) -> None:
-        base_log(data, received_ns or None)
-    return log
-
-
-def _service_class(type_name: str) -> type:
-    import importlib
-
-    pkg, _srv, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.srv'), name)
-
-
-def _type_name(srv_type: type) -> str:
-    module = srv_type.__module__.split('.')[0]
-    return f'{module}/srv/{srv_type.__name__}'
-
-
-#: rcl parameter type -> (field of ParameterValue, element conversion, is an array, type hint)
-_FROM_ROS = {
-    RosType.PARAMETER_BOOL: ('bool_value', bool, False, None),
-    RosType.PARAMETER_INTEGER: ('integer_value', int, False, None),
-    RosType.PARAMETER_DOUBLE: ('double_value', float, False, ParameterType.Float64),
-    RosType.PARAMETER_STRING: ('string_value', str, False, None),
-    RosType.PARAMETER_BYTE_ARRAY: ('byte_array_value', bytes, False, None),
-    RosType.PARAMETER_BOOL_ARRAY: ('bool_array_value', bool, True, None),
-    RosType.PARAMETER_INTEGER_ARRAY: ('integer_array_value', int, True, None),
-    RosType.PARAMETER_DOUBLE_ARRAY: ('double_array_value', float, True,
-                                     ParameterType.Float64Array),
-    RosType.PARAMETER_STRING_ARRAY: ('string_array_value', str, True, None),
-}
-
-
-def _to_foxglove(key: str, value: RosValue) -> Parameter:
-    """An rcl parameter value as the SDK's parameter ``key`` (no value when unset)."""
-    if value.type not in _FROM_ROS:
-        return Parameter(key)
-    field, convert, is_array, hint = _FROM_ROS[value.type]
-    raw = getattr(value, field)
-    native = [convert(v) for v in raw] if is_array else convert(raw)
-    return Parameter(key, value=native, type=hint)
-
-
-def _to_ros(name: str, value: Any, current: Parameter | None) -> RosParameter:
-    """A client's value as an rcl parameter of the type the node's parameter has now."""
-    v = RosValue()
-    now = current.get_value() if current is not None else None
-    if isinstance(value, bool):
-        v.type, v.bool_value = RosType.PARAMETER_BOOL, value
-    elif isinstance(value, (int, float)) and (isinstance(now, float) or isinstance(value, float)):
-        v.type, v.double_value = RosType.PARAMETER_DOUBLE, float(value)
-    elif isinstance(value, int):
-        v.type, v.integer_value = RosType.PARAMETER_INTEGER, value
-    elif isinstance(value, str):
-        v.type, v.string_value = RosType.PARAMETER_STRING, value
-    elif isinstance(value, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                         for x in value):
-        if isinstance(now, list) and now and isinstance(now[0], float) \
-                or any(isinstance(x, float) for x in value):
-            v.type = RosType.PARAMETER_DOUBLE_ARRAY
-            v.double_array_value = [float(x) for x in value]
-        else:
-            v.type, v.integer_array_value = RosType.PARAMETER_INTEGER_ARRAY, list(value)
-    else:
-        raise ValueError(f'parameter {name!r}: value {value!r} has no ROS parameter type here')
-    return RosParameter(name=name, value=v)
