@@ -30,13 +30,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 from rclpy.exceptions import ParameterException
 
 from sma_bringup.sim import params_file_for
 from sma_common import EXECUTORS, EXIT_BAD_CONFIG, THREAD_PRIORITY_RANGE, NodeHooks, run_nodes
-from sma_control.controller_main import executor_failed, serve_autotune
+from sma_control.controller_main import PROCESS_HOOKS as CONTROLLER_HOOKS
 from sma_control.controller_node import ControllerNode
 from sma_control.errors import ControlError
 from sma_description import DEFAULT_ROBOT, SHIPPED_ROBOTS
@@ -102,25 +102,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                                   (KinematicsNode, NodeHooks())],
                      CONFIG_ERRORS, opts.executor, opts.thread_priority,
                      announce=lambda nodes: _announce(nodes, opts.executor))
-
-
-def _serve_autotune(controller: ControllerNode) -> Callable[[], None]:
-    """The controller's ``~/autotune`` helper (as in its own process); returns its end."""
-    helper, executor = serve_autotune(controller)
-
-    def end() -> None:
-        executor.shutdown(timeout_sec=1.0)
-        helper.destroy_node()
-    return end
-
-
-#: The controller's part of the process, as in its own: the autotune helper beside the main
-#: executor; a callback exception that no guard caught is counted and the controller commands
-#: zero until its next step; at the end it commands zero (before the driver zeroes its channels
-#: and closes its backend).
-CONTROLLER_HOOKS = NodeHooks(attach=_serve_autotune,
-                             make_safe=lambda controller: controller.command_zero(),
-                             on_error=executor_failed)
 
 
 def _announce(nodes: Sequence[Any], executor: str) -> None:

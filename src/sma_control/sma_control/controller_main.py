@@ -1,23 +1,24 @@
 """Process entry of the ``sma_controller`` node: ``ros2 run sma_control controller``.
 
-Parses ``--help``, initialises rclpy with the node's own signal handling (the context must
-outlive Ctrl-C for the final zero command), creates :class:`~sma_control.controller_node.
-ControllerNode`, serves ``~/autotune`` from a helper thread and spins until a signal; a bad
-robot, parameter, calibration or ``--ros-args`` exits 2 with one line on stderr.
+Prints ``--help``; else runs :class:`~sma_control.controller_node.ControllerNode` through
+:func:`sma_common.run_node` (the one start, spin and shutdown order of every node: the
+context outlives Ctrl-C for the final zero command) with :data:`PROCESS_HOOKS`: ``~/autotune``
+served from a helper thread, zero commanded at the end. A bad robot, parameter, calibration or
+``--ros-args`` exits 2 with one line on stderr.
 """
 
 from __future__ import annotations
 
 import sys
 import threading
+from typing import Callable
 
-import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.exceptions import ParameterException
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from sma_common import NodeHooks, run_node, wants_help
 from sma_description.errors import RobotDescriptionError
-from sma_common import (StopSignals, freeze_heap, init_ros, make_executor, set_thread_priority,
-                        spin_until_stopped)
 from std_srvs.srv import Trigger
 
 from .autotune import AUTOTUNE_THREADS
@@ -26,9 +27,7 @@ from .controller_node import ControllerNode
 from .controller_parameters import USAGE
 from .errors import ControlError
 
-__all__ = ['executor_failed', 'main', 'serve_autotune']
-
-EXIT_BAD_CONFIG = 2
+__all__ = ['CONFIG_ERRORS', 'PROCESS_HOOKS', 'executor_failed', 'main', 'serve_autotune']
 
 
 def serve_autotune(node: ControllerNode) -> tuple[Node, MultiThreadedExecutor]:
@@ -59,48 +58,35 @@ def executor_failed(node: ControllerNode, exc: Exception) -> None:
     node._step_failed(None)
 
 
+def _serve_autotune_hook(node: ControllerNode) -> Callable[[], None]:
+    """:func:`serve_autotune` as a process hook: returns the function that ends it."""
+    helper, executor = serve_autotune(node)
+
+    def end() -> None:
+        executor.shutdown(timeout_sec=1.0)
+        helper.destroy_node()
+    return end
+
+
+#: The controller's part of a process (its own, or ``sma_bringup robot``'s with driver and
+#: kinematics): the autotune helper beside the main executor; a callback exception that no
+#: guard caught is counted and the controller commands zero until its next step; at the end it
+#: commands zero (before a driver in the same process zeroes its channels and closes its
+#: backend).
+PROCESS_HOOKS = NodeHooks(attach=_serve_autotune_hook,
+                          make_safe=lambda node: node.command_zero(),
+                          on_error=executor_failed)
+
+#: What the node's constructor raises for a bad robot, parameter or calibration (exit 2).
+CONFIG_ERRORS = (RobotDescriptionError, ControlError, KeyError, ValueError, TypeError,
+                 ParameterException)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run sma_control controller``; returns the exit code."""
-    argv = sys.argv[1:] if args is None else list(args)
-    user = argv[:argv.index('--ros-args')] if '--ros-args' in argv else argv
-    if '-h' in user or '--help' in user:
+    if wants_help(sys.argv[1:] if args is None else args):
         print(USAGE, end='')
         return 0
-    with StopSignals() as stop:
-        if not init_ros(NODE_NAME, args):
-            return EXIT_BAD_CONFIG
-        return _run(stop)
-
-
-def _run(stop: StopSignals) -> int:
-    """Create the node and spin it until ``stop`` is set; the exit code."""
-    node = None
-    executor = None
-    helper = None
-    try:
-        try:
-            node = ControllerNode()
-        except (RobotDescriptionError, ControlError, KeyError, ValueError, TypeError,
-                rclpy.exceptions.ParameterException) as exc:
-            print(f'{NODE_NAME}: error: {exc}'.splitlines()[0], file=sys.stderr)
-            return EXIT_BAD_CONFIG
-        executor = make_executor(node.executor_kind)
-        executor.add_node(node)
-        helper = serve_autotune(node)
-        set_thread_priority(node.thread_priority, node.get_logger())
-        freeze_heap()
-        spin_until_stopped(executor, stop, on_error=lambda exc: executor_failed(node, exc))
-    finally:
-        if helper is not None:
-            helper[1].shutdown(timeout_sec=1.0)
-            helper[0].destroy_node()
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            try:
-                node.command_zero()
-            except Exception:      # the context may already be gone (external shutdown)
-                pass
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(NODE_NAME, args, ControllerNode, CONFIG_ERRORS,
+                    lambda node: node.executor_kind, PROCESS_HOOKS,
+                    lambda node: node.thread_priority)

@@ -284,33 +284,29 @@ class PairBending:
         from sma_kinematics.mappings import wire_strains
 
         self.description = description
-        self.pairs: dict[int, tuple[int, int]] = {}
+        #: the antagonistic pairs: section index → its (plus, minus) wire indices (the
+        #: description's topology)
+        self.pairs: dict[int, tuple[int, int]] = dict(description.pairs)
         self._ids = tuple(description.wire_ids)
         #: per pair section: bending |κℓ| [rad] and the plus and minus wires' strain tables
         self.tables: dict[int, tuple[NDArray, NDArray, NDArray]] = {}
         self._convex: dict[int, tuple[NDArray, NDArray]] = {}
         self._lists: dict[int, tuple[list[float], ...]] = {}
-        wires = description.wires
         thetas = np.linspace(0.0, max_angle, 481)
-        for i, sec in enumerate(description.sections):
-            idx = [j for j, w in enumerate(wires) if w.section == sec.id]
-            plus = [j for j in idx if math.cos(wires[j].angle) > 0.5]
-            minus = [j for j in idx if math.cos(wires[j].angle) < -0.5]
-            if not (sec.planar and len(idx) == 2 and len(plus) == 1 and len(minus) == 1):
-                continue
-            self.pairs[i] = (plus[0], minus[0])
+        for i, (plus, minus) in self.pairs.items():
+            sec = description.sections[i]
             arcs = np.zeros((thetas.size, len(description.sections), 3))
             arcs[:, :, 2] = [s.length for s in description.sections]
             arcs[:, i, 0] = thetas / sec.length
-            e_plus = np.asarray(wire_strains(description, arcs))[:, plus[0]]
+            e_plus = np.asarray(wire_strains(description, arcs))[:, plus]
             arcs[:, i, 0] = -thetas / sec.length
-            e_minus = np.asarray(wire_strains(description, arcs))[:, minus[0]]
+            e_minus = np.asarray(wire_strains(description, arcs))[:, minus]
             self.tables[i] = (thetas, e_plus, e_minus)
             # the convex-side wire of each direction: the plus wire bent away (-theta) and the
             # minus wire bent away (+theta)
-            c_plus = np.asarray(wire_strains(description, arcs))[:, plus[0]]
+            c_plus = np.asarray(wire_strains(description, arcs))[:, plus]
             arcs[:, i, 0] = thetas / sec.length
-            c_minus = np.asarray(wire_strains(description, arcs))[:, minus[0]]
+            c_minus = np.asarray(wire_strains(description, arcs))[:, minus]
             self._convex[i] = (c_plus, c_minus)
             # the same tables as plain lists, for the one-sample path
             self._lists[i] = tuple(v.tolist() for v in (thetas, e_plus, e_minus, c_plus,
