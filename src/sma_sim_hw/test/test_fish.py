@@ -1,38 +1,26 @@
 """The fish paper's mock-up (Fig. 6): bending at 300/500 mA, R-beta relation, step response.
 
-The mock-up description (test/config/fish_mockup.yaml) carries the fish_3segment material and
-physics blocks, so these tests check the calibration the shipped robot uses.
+The mock-up description (fixture ``fish_mockup`` of conftest.py, test/config/fish_mockup.yaml)
+carries the fish_3segment material and physics blocks, so these tests check the calibration the
+shipped robot uses.
 Angles: beta = theta / 2 (the paper's Fig. 5), theta = kappa l the central angle.
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from scipy.optimize import curve_fit
 from sma_kinematics.mappings import wire_path_length
-from sma_description import load_robot, parse_robot_description
 from sma_sim_hw.robot_sim import RobotSim
 
 DT = 2e-3
-CONFIG = Path(__file__).parent / 'config' / 'fish_mockup.yaml'
 
 
-def mockup():
-    raw = yaml.safe_load(CONFIG.read_text())
-    fish = load_robot('fish_3segment')
-    raw['material'] = dict(fish.block('material'))
-    raw['material']['transformation_strain'] = 0.07     # the mock-up's overloaded 7 %
-    raw['physics'] = dict(fish.block('physics'))
-    return parse_robot_description(raw, source=str(CONFIG))
-
-
-def run(current: float, seconds: float = 8.0):
-    sim = RobotSim(mockup())
+def run(mockup, current: float, seconds: float = 8.0):
+    sim = RobotSim(mockup)
     t, r, beta = [], [], []
     for _ in range(int(seconds / DT)):
         sim.step([current, 0.0], DT)
@@ -44,17 +32,17 @@ def run(current: float, seconds: float = 8.0):
 
 
 @pytest.fixture(scope='module')
-def at_300ma():
-    return run(0.3)
+def at_300ma(fish_mockup):
+    return run(fish_mockup, 0.3)
 
 
 @pytest.fixture(scope='module')
-def at_500ma():
-    return run(0.5)
+def at_500ma(fish_mockup):
+    return run(fish_mockup, 0.5)
 
 
-def test_straight_cold_mockup_reads_12_5_ohm():
-    sim = RobotSim(mockup())
+def test_straight_cold_mockup_reads_12_5_ohm(fish_mockup):
+    sim = RobotSim(fish_mockup)
     assert sim.truth().resistance[0] == pytest.approx(12.5, abs=0.05)    # §2.3, Fig. 6
 
 
@@ -77,9 +65,9 @@ PAPER_SLOPE = -0.0245          # Ohm/deg, R = -0.0245 beta + 12.5 (Fig. 12, 21a)
 PAPER_R0 = 12.5                # Ohm
 
 
-def record(current: float, heat: float, total: float):
-    """Heat wire 0 for ``heat`` s, then let it cool; the true state every step."""
-    sim = RobotSim(mockup())
+def record(mockup, current: float, heat: float, total: float):
+    """Heat wire 0 of ``mockup`` for ``heat`` s, then let it cool; the true state every step."""
+    sim = RobotSim(mockup)
     rows = []
     for k in range(int(total / DT)):
         sim.step([current if k * DT < heat else 0.0, 0.0], DT)
@@ -90,14 +78,14 @@ def record(current: float, heat: float, total: float):
     return t, r, eps, xi, temp, theta, t <= heat
 
 
-def test_resistance_is_the_chord_geometry_times_the_phase_mixture():
+def test_resistance_is_the_chord_geometry_times_the_phase_mixture(fish_mockup):
     """Independent check of R = rho(xi, T) L^2 / V over a 500 mA heating and cooling: L from
     Goergen eq. 8 with n = 1 (the chord, Fig. 5) at the truth bending, rho from the truth xi
     and T with the calibrated contrast, rho_M + (1 - xi)^2 (rho_A(T) - rho_M). The wires step
     at the bending the backbone had at the start of the step, one sample earlier. Tolerance:
     1e-6 relative. The heated wire stays taut, so its material length is its path length."""
-    _, r, _, xi, temp, theta, _ = record(0.5, 3.0, 6.0)
-    d = mockup()
+    _, r, _, xi, temp, theta, _ = record(fish_mockup, 0.5, 3.0, 6.0)
+    d = fish_mockup
     mat = d.block('material')
     w, sec = d.wires[0], d.sections[0]
     path = wire_path_length(theta / sec.length, 0.0, sec.length, w.angle, w.offset, 1)
@@ -137,7 +125,7 @@ def _largest_reversal(eps, r):
 
 @pytest.mark.parametrize('current, heat', [(0.3, 4.0), (0.5, 4.0), (0.5, 0.3)],
                          ids=['300mA', '500mA', '500mA-partial'])
-def test_resistance_is_monotonic_in_strain_on_both_branches(current, heat):
+def test_resistance_is_monotonic_in_strain_on_both_branches(current, heat, fish_mockup):
     """Self-sensing needs R(strain) single-valued on each branch over beta 0..34 deg.
 
     * No rise before motion: while heating, R never exceeds its straight value by more than
@@ -149,7 +137,7 @@ def test_resistance_is_monotonic_in_strain_on_both_branches(current, heat):
       austenite (temperature coefficient 5e-5/K), and R moves at constant strain.
     * The partial cycle (0.3 s at 500 mA: beta 6.6 deg, xi >= 0.88) is a minor loop.
     """
-    _, r, eps, xi, _, _, heating = record(current, heat, heat + 5.0)
+    _, r, eps, xi, _, _, heating = record(fish_mockup, current, heat, heat + 5.0)
     assert np.max(r[heating]) <= r[0] + 2e-3
     lo, hi = eps.min(), eps.max()
     assert hi - lo > 0.003                                       # the wire moved

@@ -4,7 +4,6 @@ the resistance-strain relation that self-sensing relies on."""
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +14,6 @@ from sma_description import load_robot, parse_robot_description, require_materia
 from sma_sim_hw.parameters import load_physics
 from sma_sim_hw.phase import cooling_shape, heating_shape, solve_forward, solve_reverse
 from sma_sim_hw.robot_sim import RobotSim
-
-sys.path.insert(0, str(Path(__file__).parent))
 
 MAT = load_robot('fish_3segment').material
 A_S, A_F = MAT.austenite_start, MAT.austenite_finish
@@ -197,11 +194,10 @@ def strain_ambiguity(x, eps, heating):
 
 
 @pytest.mark.parametrize('robot, current', [('fish_mockup', 0.5), ('goergen_3wire', 0.45)])
-def test_resistance_strain_hysteresis_is_much_smaller_than_strain_temperature(robot, current):
+def test_resistance_strain_hysteresis_is_much_smaller_than_strain_temperature(
+        robot, current, fish_mockup):
     # the fish mock-up (§3.1, Fig. 6, 12, 21a): one heating for 4 s, then free cooling
-    import test_fish
-
-    d = test_fish.mockup() if robot == 'fish_mockup' else load_robot(robot)
+    d = fish_mockup if robot == 'fish_mockup' else load_robot(robot)
     temp, eps, res, heating = heat_cool_record(d, 0, current, 4.0, 10.0)
     assert np.ptp(eps) > 0.015
     t_width = strain_ambiguity(temp, eps, heating)
