@@ -50,6 +50,7 @@ from .allocation import clamp_section
 from .errors import CalibrationError, ControlConfigError, SetpointError
 from .feedforward import TendrilModel
 from .lead import SetpointLead
+from .link_delay import LinkDelay
 from .loop_config import LoopConfig, calibration_path
 from .measurement import MeasurementLimits, check_sample, describe_faults
 from .pair_section import PairSection
@@ -121,6 +122,10 @@ class ControlLoop:
                                          SetpointLead(config.setpoint_lead), config, slopes)
             self._sections.append(section)
         self._pairs = [s for s in self._sections if isinstance(s, PairSection)]
+        #: the wires whose thermal laws compare commands with measured currents, and the
+        #: delay of the link found from them (one link carries every wire)
+        self._law_wires = [j for p in self._pairs if p.law is not None for j in p.pair]
+        self._link = LinkDelay(len(self._law_wires)) if self._law_wires else None
         self._all_pairs = len(self._pairs) == len(self._sections)
         self._spatial_wires = tuple(
             j for s, sec in zip(self._sections, description.sections)
@@ -147,6 +152,8 @@ class ControlLoop:
             drive.reset()
         for section in self._sections:
             section.reset()
+        if self._link is not None:
+            self._link.reset()
         self._sig = Signals.empty(self._n)
         self._pair_theta: dict[int, float] = {}  # sensed bending of the pairs [rad]
         if self.config.sensing is not None:
@@ -410,8 +417,10 @@ class ControlLoop:
         sig = self._sig
         rec = Record.empty(self._n)
         arcs = self._sensed_arcs(sig.filtered)
+        link = self._link
+        lag = link.measure([i_meas[j] for j in self._law_wires], dt) if link is not None else 0
         for pair in self._pairs:
-            pair.start(i_meas, r, dt)
+            pair.start(i_meas, r, dt, lag)
         for i, (plan, section) in enumerate(zip(self._plans, self._sections)):
             if plan is None:
                 section.idle()
@@ -433,6 +442,8 @@ class ControlLoop:
             out[j] = top if x > top else x
         out = self._relay_limit(out, flags)
         sig.last_currents = out
+        if link is not None:
+            link.command([out[j] for j in self._law_wires])
         for pair in self._pairs:
             pair.observe(out, dt)
         err = [m - s if math.isfinite(s) else math.nan for m, s in zip(rec.meas, rec.sp)]

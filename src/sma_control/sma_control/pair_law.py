@@ -47,21 +47,20 @@ from __future__ import annotations
 
 import math
 from bisect import bisect_right
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .errors import ControlConfigError, require_non_negative
+from .link_delay import LAG_SAMPLES
 
 RATE_FILTER = 0.1     # s, low-pass of the sensed bending and of its rate
 CATCH_HOLD = 0.1      # s a target must have been held for a catch (not a moving target)
 NEAR = 0.1            # the model state within this fraction of its target: feedback on
 SETTLED = 0.02        # the model state within this fraction of its target: settled
 GAIN_STEP = 0.1       # largest relative change of a model gain learned from one settled state
-LAG_SAMPLES = 40      # longest link delay the observer recognises [samples] (0.2 s at 200 Hz)
-LAG_FILTER = 0.5      # s, mean of the command/measurement mismatch that picks the lag
-LAG_SWITCH = 0.8      # another lag is taken once its mismatch is below this share of the present's
 
 __all__ = ['ThermalPairConfig', 'SteadyTable', 'ThermalPairLaw', 'observer_margins',
            'trim_margins', 'wire_time_constant']
@@ -311,13 +310,7 @@ class ThermalPairLaw:
         self._pred = [math.nan, math.nan]       # P̂ of the commanded currents [W]
         self._meas = [math.nan, math.nan]       # P̂ of the measured currents [W]
         # newest first: per command, _pred after it [W] and the command [A], of both wires
-        self._hist = np.zeros((LAG_SAMPLES, 4))
-        self._cost = np.zeros(LAG_SAMPLES)      # mean squared current mismatch per lag [A²]
-        self._probe = np.zeros(2)               # the measured currents [A], as an array
-        self._diff = np.zeros((LAG_SAMPLES, 2))  # their mismatch per lag [A], then squared
-        self._miss = np.zeros(LAG_SAMPLES)      # squared mismatch of this sample per lag [A²]
-        self._count = 0                         # commands in the history
-        self.lag = 0                            # samples: the link delay recognised
+        self._hist: deque[tuple[float, float, float, float]] = deque(maxlen=LAG_SAMPLES)
 
     def start(self, currents: tuple[float, float], resistances: tuple[float, float]) -> None:
         """Start the observer of a wire not yet observed at the measured I² R [W] (a wire found
@@ -342,55 +335,31 @@ class ThermalPairLaw:
                 step = a * (currents[k] * currents[k] * r - self._pred[k])
                 self._pred[k] += step
                 self.state[k] += step
-        hist = self._hist
-        hist[1:] = hist[:-1]
-        hist[0] = (self._pred[0], self._pred[1], currents[0], currents[1])
-        if self._count < LAG_SAMPLES:
-            # a lag just within the history has no mismatch of its own yet: it starts at the
-            # worst one, so that it is chosen only once its commands match better
-            self._cost[self._count] = self._cost[:self._count].max(initial=0.0)
-            self._count += 1
+        self._hist.appendleft((self._pred[0], self._pred[1], currents[0], currents[1]))
 
-    def measure(self, currents: tuple[float, float], dt: float) -> None:
-        """The currents [A] measured at this sample (they flowed over the last dt [s]).
+    def measure(self, currents: tuple[float, float], dt: float, lag: int) -> None:
+        """The currents [A] measured at this sample (they flowed over the last dt [s]), and
+        the link's ``lag`` [samples] (:class:`~sma_control.link_delay.LinkDelay`).
 
         The measured currents are what reached the wires -- late by the link's delay, with
         commands lost or merged by a bursty link. A second observer integrates them, and the
         state the law uses is that one advanced by what was commanded since (a Smith
-        predictor): P̂ = P̂_meas + P̂_pred(now) − P̂_pred(now − lag). The lag [samples] is the
-        one whose commands best match the measured currents (least mean square over
-        ``LAG_FILTER``, changed only for a clearly better one). On an ideal link P̂ is the
-        commanded prediction; when the currents that flow differ from the commands (lost or
-        merged in bursts, clipped, a source off its calibration) the difference enters the
-        state one lag late, with no command inside that loop."""
-        if not dt > 0.0 or self._count == 0 or math.isnan(self._meas[0]) \
-                or math.isnan(self._meas[1]):
+        predictor): P̂ = P̂_meas + P̂_pred(now) − P̂_pred(now − lag). On an ideal link P̂ is
+        the commanded prediction; when the currents that flow differ from the commands (lost
+        or merged in bursts, clipped, a source off its calibration) the difference enters
+        the state one lag late, with no command inside that loop. A current not measured
+        (NaN) counts as the one commanded ``lag`` samples ago."""
+        hist = self._hist
+        if not dt > 0.0 or not hist or math.isnan(self._meas[0]) or math.isnan(self._meas[1]):
             return
-        n = self._count
-        ok = (math.isfinite(currents[0]), math.isfinite(currents[1]))
-        if ok[0] or ok[1]:
-            # in place on preallocated arrays: a few wires, so numpy's per-call cost is all
-            probe, diff, miss = self._probe, self._diff[:n], self._miss[:n]
-            probe[0], probe[1] = currents
-            np.subtract(self._hist[:n, 2:], probe, out=diff)
-            np.multiply(diff, diff, out=diff)
-            if ok[0] and ok[1]:
-                np.add(diff[:, 0], diff[:, 1], out=miss)
-            else:
-                miss[:] = diff[:, 0 if ok[0] else 1]    # the wire measured alone
-            cost = self._cost[:n]
-            np.subtract(miss, cost, out=miss)
-            miss *= -math.expm1(-dt / LAG_FILTER)
-            cost += miss
-            best = int(cost.argmin())
-            if cost[best] < LAG_SWITCH * cost[min(self.lag, n - 1)]:
-                self.lag = best          # clearly better: equal costs (steady commands) keep it
         a = -math.expm1(-dt / self.config.time_constant)
-        newest = self._hist[0].tolist()
-        then = self._hist[self.lag].tolist()
+        newest = hist[0]
+        then = hist[min(lag, len(hist) - 1)]
         for k in (0, 1):
             r = self._r[k]
-            c = currents[k] if ok[k] else then[2 + k]
+            c = currents[k]
+            if not math.isfinite(c):
+                c = then[2 + k]
             if math.isfinite(r):
                 self._meas[k] += a * (c * c * r - self._meas[k])
             self.state[k] = self._meas[k] + (newest[k] - then[k])

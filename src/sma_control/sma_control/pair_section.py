@@ -160,14 +160,16 @@ class PairSection(SectionControl):
         self.pid.config = replace(self.pid.config, output_min=-top, output_max=top)
 
     # the thermal law's observer runs on every sample, planned or not -----------------------
-    def start(self, i_meas: Any, r: Any, dt: float) -> None:
+    def start(self, i_meas: Any, r: Any, dt: float, lag: int) -> None:
         """Observed from the first sample on (a wire found without current is cold); the
-        sample's measured currents, which flowed over the last ``dt`` [s], correct it."""
+        sample's measured currents, which flowed over the last ``dt`` [s] and are ``lag``
+        samples behind the commands (:class:`~sma_control.link_delay.LinkDelay`), correct
+        it."""
         if self.law is not None:
             plus, minus = self.pair
             currents = (float(i_meas[plus]), float(i_meas[minus]))
             self.law.start(currents, (float(r[plus]), float(r[minus])))
-            self.law.measure(currents, dt)
+            self.law.measure(currents, dt, lag)
 
     def observe(self, out: Any, dt: float) -> None:
         """The currents commanded for the next ``dt`` [s]."""
