@@ -39,23 +39,19 @@ at no extra cost):
 Latencies plus the jitter are at most :data:`sma_sim_hw.link.MAX_LATENCY` (1 s).
 
 :class:`BoardCore` is the board's firmware logic with no I/O and no clock (time is passed in);
-:class:`FaultInjector` spoils the link on purpose; :class:`PtyLink` owns the pty and the
-symlink; :func:`main` ties them together.
+:class:`~sma_sim_hw.link_faults.FaultInjector` spoils the link on purpose;
+:class:`~sma_sim_hw.pty_link.PtyLink` owns the pty and the symlink; :func:`main` ties them
+together.
 """
 
 from __future__ import annotations
 
 import argparse
-import errno
 import math
-import os
-import random
 import select
 import sys
 import time
-import tty
 from collections import deque
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, NamedTuple, Protocol, Sequence
 
@@ -66,6 +62,8 @@ from sma_common import StopSignals
 from sma_hardware_interface import board_protocol as bp
 
 from .link import MAX_LATENCY, LinkConfig, LinkModel
+from .link_faults import FaultConfig, FaultInjector, parse_fault
+from .pty_link import PtyLink
 
 DEFAULT_WATCHDOG_MS = 200
 WATCHDOG_RANGE_MS = (10, 60_000)
@@ -378,172 +376,6 @@ class BoardCore:
                                    np.asarray(m.resistance, dtype=float))
         return bp.StatusReply(self.flags, self.watchdog_ms, now - self.boot_time,
                               dict(self.counters), flags)
-
-
-# -- faults -----------------------------------------------------------------------------------
-
-@dataclass
-class FaultConfig:
-    """Link faults: rates are probabilities per frame (per received chunk host -> board)."""
-
-    garbage: float = 0.0
-    drop: float = 0.0
-    duplicate: float = 0.0
-    corrupt: float = 0.0
-    delay: float = 0.0
-    disconnects: list[tuple[float, float]] = field(default_factory=list)
-
-    def disconnected(self, t: float) -> bool:
-        """True while a disconnect window covers emulator time ``t`` [s]."""
-        return any(at <= t < at + dur for at, dur in self.disconnects)
-
-
-def parse_fault(text: str, config: FaultConfig) -> None:
-    """Add one ``--fault`` spec to ``config``; raises ValueError naming the bad spec."""
-    kind, _, rest = text.partition(':')
-    try:
-        if kind in ('garbage', 'drop', 'duplicate', 'corrupt'):
-            rate = float(rest)
-            if not 0.0 <= rate <= 1.0:
-                raise ValueError
-            setattr(config, kind, rate)
-        elif kind == 'delay':
-            delay = float(rest)
-            if not 0.0 <= delay <= 10.0:
-                raise ValueError
-            config.delay = delay
-        elif kind == 'disconnect':
-            at, dur = (float(x) for x in rest.split(':'))
-            if not (math.isfinite(at) and at >= 0.0 and math.isfinite(dur) and dur > 0.0):
-                raise ValueError
-            config.disconnects.append((at, dur))
-        else:
-            raise KeyError(kind)
-    except KeyError:
-        raise ValueError(f'unknown fault {kind!r} in {text!r} (garbage, drop, duplicate, '
-                         'corrupt, delay, disconnect)') from None
-    except ValueError:
-        raise ValueError(f'bad fault spec {text!r}: expected garbage|drop|duplicate|corrupt:RATE '
-                         '(0..1), delay:SECONDS (0..10) or disconnect:AT_S:FOR_S') from None
-
-
-class FaultInjector:
-    """Applies a :class:`FaultConfig` to both directions of the link, from a seeded RNG."""
-
-    def __init__(self, config: FaultConfig, seed: int = 0):
-        self.config = config
-        self.rng = random.Random(seed)
-        self.queue: list[tuple[float, bytes]] = []
-
-    def _junk(self) -> bytes:
-        return bytes(self.rng.randrange(256) for _ in range(self.rng.randint(1, 16)))
-
-    def _flip(self, data: bytes) -> bytes:
-        if len(data) < 3:
-            return data
-        buf = bytearray(data)
-        buf[self.rng.randrange(1, len(buf) - 1)] ^= 1 << self.rng.randrange(8)
-        return bytes(buf)
-
-    def incoming(self, data: bytes) -> list[bytes]:
-        """Chunks the board actually receives for ``data`` read from the host."""
-        c = self.config
-        if c.drop and self.rng.random() < c.drop:
-            return []
-        if c.corrupt and self.rng.random() < c.corrupt:
-            data = self._flip(data)
-        if c.garbage and self.rng.random() < c.garbage:
-            cut = self.rng.randrange(len(data) + 1)
-            data = data[:cut] + self._junk() + data[cut:]
-        if c.duplicate and self.rng.random() < c.duplicate:
-            return [data, data]
-        return [data]
-
-    def outgoing(self, frame: bytes, now: float) -> None:
-        """Queue a frame from the board for the host, spoiled as configured."""
-        c = self.config
-        if c.drop and self.rng.random() < c.drop:
-            return
-        if c.corrupt and self.rng.random() < c.corrupt:
-            frame = self._flip(frame)
-        if c.garbage and self.rng.random() < c.garbage:
-            frame = self._junk() + frame
-        copies = 2 if c.duplicate and self.rng.random() < c.duplicate else 1
-        for _ in range(copies):
-            self.queue.append((now + c.delay, frame))
-
-    def due(self, now: float) -> bytes:
-        """Bytes whose release time has come, in order."""
-        out = bytearray()
-        while self.queue and self.queue[0][0] <= now:
-            out += self.queue.pop(0)[1]
-        return bytes(out)
-
-    def next_release(self) -> float | None:
-        """Release time [s] of the next queued frame, if any."""
-        return self.queue[0][0] if self.queue else None
-
-
-# -- pty --------------------------------------------------------------------------------------
-
-class PtyLink:
-    """A pseudo-terminal whose slave is reachable through a symlink at ``path``."""
-
-    def __init__(self, path: Path):
-        self.path = Path(path)
-        self.master: int | None = None
-        self.slave: int | None = None
-        self.slave_name = ''
-        self.dropped_bytes = 0
-
-    @property
-    def up(self) -> bool:
-        """True while the device exists."""
-        return self.master is not None
-
-    def open(self) -> None:
-        """Create the pty and (re)place the symlink; raises OSError if ``path`` is not ours."""
-        master, slave = os.openpty()
-        tty.setraw(slave)
-        os.set_blocking(master, False)
-        self.master, self.slave = master, slave
-        self.slave_name = os.ttyname(slave)
-        if self.path.is_symlink():
-            self.path.unlink()
-        elif self.path.exists():
-            self.close()
-            raise FileExistsError(errno.EEXIST, 'exists and is not a symlink', str(self.path))
-        os.symlink(self.slave_name, self.path)
-
-    def close(self) -> None:
-        """Remove the symlink (if it is ours) and close the pty: the device disappears."""
-        if self.path.is_symlink() and os.readlink(self.path) == self.slave_name:
-            self.path.unlink()
-        for fd in (self.master, self.slave):
-            if fd is not None:
-                os.close(fd)
-        self.master = self.slave = None
-
-    def read(self) -> bytes:
-        """Whatever the host sent (non-blocking)."""
-        if self.master is None:
-            return b''
-        try:
-            return os.read(self.master, 65536)
-        except (BlockingIOError, InterruptedError):
-            return b''
-
-    def write(self, data: bytes) -> None:
-        """Send to the host; bytes that do not fit the pty buffer are dropped and counted."""
-        if self.master is None or not data:
-            if data:
-                self.dropped_bytes += len(data)
-            return
-        try:
-            n = os.write(self.master, data)
-        except (BlockingIOError, InterruptedError):
-            n = 0
-        self.dropped_bytes += len(data) - n
 
 
 # -- main -------------------------------------------------------------------------------------
