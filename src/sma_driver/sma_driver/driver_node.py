@@ -26,7 +26,6 @@ the reason logged), never raised out of the executor.
 
 from __future__ import annotations
 
-import array
 import math
 import sys
 import threading
@@ -36,7 +35,6 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
@@ -49,22 +47,25 @@ from sma_common.parameters import integers_as_doubles
 from sma_description import load_robot
 from sma_description.errors import RobotDescriptionError
 from sma_hardware_interface import BackendError, CommandRejected, Health, reset_faults
-from sma_kinematics.messages import quaternion_from_matrix, set_pose
-from sma_kinematics.transforms import tip_transform
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from . import diagnostics
 from .backends import create_backend
 from .command_message import command_values
-from .config import (DriverConfig, absolute_limits, check_max_current, check_runtime_guard,
-                     validate_config, wire_thermal_models)
+from .config import DriverConfig, absolute_limits, validate_config, wire_thermal_models
 from .driver_parameters import declare_driver_parameters
 from .errors import DriverConfigError
+from .lifecycle_requests import answer_every_request
+from .message_fields import float_field as _float_field
+from .message_fields import set_stamp as _set_stamp
+from .open_circuit import OPEN_CIRCUIT_TIME  # noqa: F401 - importable from here as before
+from .open_circuit import OpenCircuitDetector
+from .parameter_updates import apply_to_supervisor, check_update
 from .safety import SafetySupervisor, ThermalGuard
+from .sim_truth import SimTruthMessages
 
 NODE_NAME = 'sma_driver'
-OPEN_CIRCUIT_TIME = 0.1     # s a commanded current must be missing before it is reported
 REJECT_LOG_PERIOD = 1.0     # s between log lines about rejected commands
 DIAGNOSTICS_PERIOD = 1.0    # s
 # A: a measured current within this of zero below it is ADC noise of a unipolar source and is
@@ -72,21 +73,6 @@ DIAGNOSTICS_PERIOD = 1.0    # s
 NEGATIVE_NOISE = 0.005
 
 _S = ParameterType.PARAMETER_STRING
-
-
-def _float_field(msg: Any, field: str, n: int) -> np.ndarray:
-    """Give ``msg.<field>`` (a float64[] field) ``n`` zeros; return a writable numpy view of it.
-
-    The view is taken of the ``array('d')`` the message stores (its setter may copy), so
-    writing through it updates the field in place, with no allocation per message.
-    """
-    setattr(msg, field, array.array('d', bytes(8 * n)))
-    return np.frombuffer(getattr(msg, field), dtype=np.float64)
-
-
-def _set_stamp(stamp: Any, nanoseconds: int) -> None:
-    """Write ``nanoseconds`` [ns] into a builtin_interfaces/Time in place."""
-    stamp.sec, stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
 
 
 class DriverNode(LifecycleNode):
@@ -127,10 +113,7 @@ class DriverNode(LifecycleNode):
         self.applied = np.zeros(self.n)
         self._last_sample_current = np.full(self.n, math.nan)
         self._last_sample_resistance = np.full(self.n, math.nan)
-        self._missing_since = np.full(self.n, math.nan)
-        self._open_circuit = np.zeros(self.n, dtype=bool)
-        self._cut = np.zeros(self.n, dtype=bool)    # open circuits, held at 0 A until ~/reset
-        self._backend_cut = np.zeros(self.n, dtype=bool)   # held at 0 A by the backend itself
+        self._circuits = OpenCircuitDetector(self.n)
         self._health: Health | None = None
         self._last_levels: tuple[int, ...] = ()
         self._last_tick: float | None = None
@@ -165,10 +148,7 @@ class DriverNode(LifecycleNode):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=self._steady)
-        # rclpy's change_state service raises RCLError out of the executor for a transition
-        # that is not available now: answer every request instead
-        self._lifecycle_change_state = self._service_change_state.callback
-        self._service_change_state.callback = self._on_change_state
+        answer_every_request(self)
 
         # the hot path's preallocated objects: one message, its arrays, scratch buffers
         self._states_msg = JointState()
@@ -177,20 +157,9 @@ class DriverNode(LifecycleNode):
         self._effort = _float_field(self._states_msg, 'effort', self.n)
         self._position[:] = math.nan
         self._guard_current = np.zeros(self.n)
-        self._any_missing = False
-        self._any_cut = False
         self._truth_period = 1.0 / self.config.sim_truth_rate
-        self._sections_msg = JointState()
-        self._sections_msg.name = [f'{s}/{f}' for s in d.section_ids
-                                   for f in ('kappa', 'phi', 'length')]
-        self._sections_position = _float_field(self._sections_msg, 'position',
-                                               3 * len(d.section_ids))
-        self._tip_msg = PoseStamped()
-        self._tip_msg.header.frame_id = d.base_frame
-        self._wires_msg = JointState()
-        self._wires_msg.name = [f'{w}/{f}' for f in ('current', 'applied', 'temperature')
-                                for w in self.wire_ids]
-        self._wires_position = _float_field(self._wires_msg, 'position', 3 * self.n)
+        self._truth = SimTruthMessages(d)
+        self._sections_msg, self._tip_msg = self._truth.sections, self._truth.tip
 
     def destroy_node(self) -> None:
         """Destroy the polled command subscription (the node's list no longer holds it), then
@@ -207,30 +176,9 @@ class DriverNode(LifecycleNode):
     def _validate_parameters(self, params: list) -> SetParametersResult:
         try:
             for prm in params:
-                name, value = prm.name, prm.value
-                if name == 'max_current':
-                    check_max_current(value, self.description)
-                    limit = float(np.minimum(absolute_limits(self.description), value).min())
-                    if self.supervisor.sensing_current > limit:
-                        raise DriverConfigError(
-                            f'max_current {value!r} A is below sensing_current '
-                            f'{self.supervisor.sensing_current!r} A')
-                elif name == 'sensing_current':
-                    if not (math.isfinite(value) and 0.0 <= value <= self.supervisor.limits.min()):
-                        raise DriverConfigError(
-                            f'sensing_current {value!r} A must be in '
-                            f'[0, {float(self.supervisor.limits.min())!r}] A')
-                    check_runtime_guard(name, value, self.start_config, self.description)
-                elif name in ('command_timeout', 'max_wire_temperature', 'max_on_time',
-                              'on_time_recovery', 'publish_rate', 'reconnect_delay',
-                              'reconnect_max_delay'):
-                    check_runtime_guard(name, value, self.start_config, self.description)
-                elif name == 'use_sim_time':
-                    raise DriverConfigError(
-                        'use_sim_time is fixed at start on the driver (its guards run on the '
-                        'steady clock; ROS time only stamps messages)')
-                elif name == 'sim_link_down' and self.config.backend != 'sim':
-                    raise DriverConfigError('sim_link_down only applies to backend sim')
+                check_update(prm.name, prm.value, supervisor=self.supervisor,
+                             backend=self.config.backend, start_config=self.start_config,
+                             description=self.description)
         except DriverConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -239,23 +187,13 @@ class DriverNode(LifecycleNode):
         changes = {}
         for prm in params:
             name, value = prm.name, prm.value
-            if name == 'max_current':
-                self.supervisor.set_max_current(value)
-            elif name == 'sensing_current':
-                self.supervisor.set_sensing_current(value)
-            elif name == 'command_timeout':
-                self.supervisor.watchdog.timeout = value
-            elif name == 'max_wire_temperature':
-                self.supervisor.guard.max_temperature = float(value)
-            elif name == 'max_on_time':
-                self.supervisor.guard.max_on_time = float(value)
-            elif name == 'on_time_recovery':
-                self.supervisor.guard.on_time_recovery = float(value)
-            elif name == 'sim_link_down' and self.backend is not None:
+            if name == 'sim_link_down' and self.backend is not None:
                 self.backend.link_down = bool(value)
             elif name == 'publish_rate' and self._timer is not None:
                 self.destroy_timer(self._timer)
                 self._timer = self.create_timer(1.0 / value, self._tick, clock=self._steady)
+            else:
+                apply_to_supervisor(self.supervisor, name, value)
             if name in DriverConfig.__dataclass_fields__:
                 changes[name] = value
         if changes:
@@ -345,32 +283,6 @@ class DriverNode(LifecycleNode):
                 pass
         self.applied = np.zeros(self.n)
 
-    def _on_change_state(self, request: ChangeState.Request, response: ChangeState.Response
-                         ) -> ChangeState.Response:
-        """Answer a lifecycle ``change_state`` request: run it if it is available from the
-        current state, otherwise refuse it (``success`` false) and log why."""
-        t = request.transition
-        available = {(tid, label) for tid, label, *_ in self._state_machine.available_transitions}
-        match = [tid for tid, label in available
-                 if (t.label and label == t.label) or (not t.label and tid == t.id)]
-        state = self._state_machine.current_state[1]
-        if not match:
-            names = sorted(f'{label} ({tid})' for tid, label in available)
-            self.get_logger().warning(
-                f'lifecycle request refused: transition {t.label or t.id!r} is not available '
-                f'in state {state!r} (available: {", ".join(names)})',
-                throttle_duration_sec=1.0)
-            response.success = False
-            return response
-        request.transition.id, request.transition.label = match[0], ''
-        try:
-            return self._lifecycle_change_state(request, response)
-        except Exception as exc:   # noqa: BLE001 - a request must never stop the driver
-            self.get_logger().error(f'lifecycle request {t.id!r} in state {state!r} failed: '
-                                    f'{exc}')
-            response.success = False
-            return response
-
     # the loop -----------------------------------------------------------------------------
     def _now(self) -> float:
         """Seconds on the steady clock: the time base of every guard."""
@@ -381,7 +293,7 @@ class DriverNode(LifecycleNode):
         if self.backend is None or self.fault:
             return
         out = self.supervisor.output(now, self.active)
-        if self._any_cut:
+        if self._circuits.any_cut:
             out[self._cut] = 0.0
         if (out != self.applied).any():
             try:
@@ -484,64 +396,38 @@ class DriverNode(LifecycleNode):
             self._publish_diagnostics()
 
     def _track_open_circuit(self, measured: np.ndarray, now: float) -> None:
-        """A wire is open when its commanded current (> 10 mA) has not flowed, i.e. measured
-        below 20 % of it or not measured at all, for longer than OPEN_CIRCUIT_TIME."""
-        applied = self.applied
-        missing = (applied > 0.01) & ~(np.abs(measured) >= 0.2 * applied)   # NaN: missing
-        if not missing.any():
-            if self._any_missing:
-                self._missing_since.fill(math.nan)
-                self._open_circuit = self._cut.copy()
-                self._any_missing = False
-            return
-        self._any_missing = True
-        since = self._missing_since
-        np.copyto(since, now, where=missing & np.isnan(since))
-        since[~missing] = math.nan
-        overdue = missing & (now - since > OPEN_CIRCUIT_TIME)
-        opened = overdue & ~self._cut
-        if opened.any():
-            # is the missing current explained by the backend holding the channel at zero
-            # itself (a chip that does not answer, a latched short)? then the backend owns
-            # the channel and reports its cause; it revives the channel on its own
-            revived = self._refresh_backend_cut()
-            held = opened & (self._backend_cut | revived)
-            if held.any():
-                # restart their timers: re-checked every OPEN_CIRCUIT_TIME while held, and a
-                # channel the backend has just revived gets the full time for its current to
-                # flow (its first sample may still read the zero it was held at)
-                opened &= ~held
-                since[held] = now
-        if opened.any():
-            # no current into an open circuit (a loose connector may arc): cut the channel
-            # to zero, latched until ~/reset; the wire stays ERROR on /diagnostics
-            self._cut |= opened
-            self._any_cut = True
-            for k in np.flatnonzero(opened):
-                self.get_logger().error(
-                    f'{self.wire_ids[k]}: commanded {applied[k]:.3f} A does not flow (open '
-                    f'circuit); channel cut to 0 A until ~/reset')
-            self._apply(now)
-        self._open_circuit = ((missing & (now - since > OPEN_CIRCUIT_TIME) & ~self._backend_cut)
-                              | self._cut)
+        """Open-circuit check of one sample (:meth:`OpenCircuitDetector.track`)."""
+        self._circuits.track(self.applied, measured, now, self._refresh_backend_cut,
+                             self._cut_open_circuits)
+
+    def _cut_open_circuits(self, opened: np.ndarray, applied: np.ndarray, now: float) -> None:
+        """No current into an open circuit (a loose connector may arc): the channels are cut
+        to zero, latched until ~/reset; the wires stay ERROR on /diagnostics."""
+        for k in np.flatnonzero(opened):
+            self.get_logger().error(
+                f'{self.wire_ids[k]}: commanded {applied[k]:.3f} A does not flow (open '
+                f'circuit); channel cut to 0 A until ~/reset')
+        self._apply(now)
 
     def _refresh_backend_cut(self) -> np.ndarray:
         """Fetch the backend's health now and take its ``channel_cut`` mask; return the
         channels it released since the last refresh (their open-circuit timers restart)."""
-        revived = np.zeros(self.n, dtype=bool)
         try:
             self._health = self.backend.health()
         except BackendError as exc:
             self._on_fault(exc, self._now())
-            return revived
-        cut = np.zeros(self.n, dtype=bool)
-        if self._health.channel_cut:
-            cut[:len(self._health.channel_cut)] = self._health.channel_cut[:self.n]
-        np.greater(self._backend_cut, cut, out=revived)
-        if revived.any():
-            self._missing_since[revived] = math.nan
-        self._backend_cut[:] = cut
-        return revived
+            return np.zeros(self.n, dtype=bool)
+        return self._circuits.take_backend_cut(self._health.channel_cut)
+
+    @property
+    def _cut(self) -> np.ndarray:
+        """Channels cut to 0 A as open circuits, latched until ~/reset."""
+        return self._circuits.cut
+
+    @property
+    def _open_circuit(self) -> np.ndarray:
+        """Channels reported as open circuits on /diagnostics."""
+        return self._circuits.open_circuit
 
     def _levels(self, now: float | None = None) -> tuple:
         """A cheap signature of everything that decides a diagnostic level."""
@@ -551,39 +437,21 @@ class DriverNode(LifecycleNode):
         return (bool(self.fault), s.estop.latched, s.enabled,
                 self.active and s.watchdog.expired(now),
                 s.guard.tripped.tobytes(), self._open_circuit.tobytes(),
-                self._backend_cut.tobytes())
+                self._circuits.backend_cut.tobytes())
 
     def _publish_truth(self, stamp: Any) -> None:
-        """Publish the simulator's ground truth (sim backend) on sim/sections, sim/tip_pose and
-        sim/wires (``<wire>/current``: the true current [A], ``<wire>/applied``: the current the
-        physics is given [A], ``<wire>/temperature``: the true wire temperature [K]).
-
-        Reuses one message of each type; the quaternion is the plain-float Shepperd method
-        of :func:`sma_kinematics.messages.quaternion_from_matrix` (microseconds, where
-        scipy's Rotation costs tens of them).
-        """
+        """Publish the simulator's ground truth (sim backend) on sim/wires, sim/sections and
+        sim/tip_pose (:mod:`sma_driver.sim_truth`), stamped ``stamp``."""
         try:
             truth = self.backend.truth()
         except BackendError as exc:
             self._on_fault(exc, self._now())
             return
-        arcs = [tuple(a) for a in truth.arcs]
-        wires = self._wires_msg
-        wires.header.stamp.sec, wires.header.stamp.nanosec = stamp.sec, stamp.nanosec
-        n = self.n
-        self._wires_position[:n] = truth.current
-        self._wires_position[n:2 * n] = self.backend.applied_currents()
-        self._wires_position[2 * n:] = truth.temperature
-        self.pub_sim_wires.publish(wires)
-        t = tip_transform(self.description, arcs)
-        sections = self._sections_msg
-        sections.header.stamp.sec, sections.header.stamp.nanosec = stamp.sec, stamp.nanosec
-        self._sections_position[:] = np.asarray(arcs, dtype=float).reshape(-1)
+        self.pub_sim_wires.publish(
+            self._truth.fill_wires(stamp, truth, self.backend.applied_currents()))
+        sections, tip = self._truth.fill_shape(stamp, truth)
         self.pub_sim_sections.publish(sections)
-        pose = self._tip_msg
-        pose.header.stamp.sec, pose.header.stamp.nanosec = stamp.sec, stamp.nanosec
-        set_pose(pose.pose, t[:3, 3].tolist(), quaternion_from_matrix(t))
-        self.pub_sim_tip.publish(pose)
+        self.pub_sim_tip.publish(tip)
 
     def _publish_diagnostics(self) -> None:
         now = self._now()
@@ -653,13 +521,10 @@ class DriverNode(LifecycleNode):
             released = reset_faults(self.backend)
             if released:
                 message += f'; backend faults released {released!r}'
-        if self._any_cut:
-            names = [self.wire_ids[k] for k in np.flatnonzero(self._cut)]
+        released = self._circuits.release()
+        if released:
+            names = [self.wire_ids[k] for k in released]
             message += f'; open-circuit channels {names!r} re-enabled'
-            self._cut[:] = False
-            self._any_cut = False
-            self._open_circuit = np.zeros(self.n, dtype=bool)
-            self._missing_since.fill(math.nan)
         self._apply(self._now())
         self.get_logger().info(f'reset: {message}')
         self._publish_diagnostics()
