@@ -34,14 +34,13 @@ as DELETEALL, so that no viewer shows a stale robot, and the diagnostics status 
 
 All kinematics is in :mod:`sma_kinematics.mappings` (one ``StrainSolver`` built at start) and
 :mod:`sma_kinematics.transforms`; message conversion in :mod:`sma_kinematics.messages` and
-:mod:`sma_kinematics.markers`.
+:mod:`sma_kinematics.markers`; the parameters in :mod:`sma_kinematics.kinematics_parameters`.
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -56,19 +55,17 @@ from rclpy.serialization import serialize_message
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from sma_common import EXECUTORS, run_node
-from sma_common.parameters import (HARDWARE_ID_TEXT, declare, integers_as_doubles,
-                                   robot_hardware_id, status_name)
-from sma_common.parameters import descriptor as _descriptor
-from sma_description import DEFAULT_ROBOT, RobotDescription, load_robot
+from sma_common import run_node
+from sma_common.parameters import integers_as_doubles, status_name
 from sma_description.errors import RobotDescriptionError
 
 from .arc import Arc
+from .kinematics_parameters import declare_kinematics_parameters, updated_config
 from .mappings import StrainSolver
 from .markers import MarkerBuilder
 from .messages import (REJECT_REASONS, InputRejected, PathBuffer, PoseBuffer, SectionsBuffer,
@@ -81,41 +78,6 @@ WARN_THROTTLE = 2.0        # s, at most one input warning per this period
 TIMING_WINDOW = 1000       # callbacks whose processing times the diagnostics summarise
 #: Counters of the diagnostics: every reason an input is dropped, plus unexpected errors.
 DROP_REASONS = REJECT_REASONS + ('internal_error',)
-
-
-@dataclass(frozen=True)
-class KinematicsConfig:
-    """The node's parameters, validated.
-
-    Attributes
-    ----------
-    robot : str
-        Shipped robot id or robot description YAML path (read-only).
-    base_frame_id : str
-        ``frame_id`` of every output header.
-    backbone_samples : int
-        Poses per section on ``backbone`` (2..200).
-    publish_markers : bool
-        Whether ``markers`` is published at all.
-    markers_period : float
-        Period of the ``markers`` timer [s]; 0 publishes one per input.
-    diagnostics_period : float
-        Period of the ``/diagnostics`` status [s].
-    backbone_period : float
-        Period of the ``backbone`` timer [s]; 0 publishes one per input.
-    executor : str
-        ``events`` (rclpy's EventsExecutor, lowest latency) or ``single``
-        (SingleThreadedExecutor); read-only.
-    """
-
-    robot: str
-    base_frame_id: str
-    backbone_samples: int
-    publish_markers: bool
-    markers_period: float
-    diagnostics_period: float
-    backbone_period: float = 0.02
-    executor: str = 'events'
 
 
 class KinematicsNode(Node):
@@ -133,7 +95,7 @@ class KinematicsNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
-        self.description, self.config = self._declare_parameters()
+        self.description, self.config, self.hardware_id = declare_kinematics_parameters(self)
         self._decoder = WireStrainDecoder(self.description.wire_ids)
         # The library's inverse with the robot's pseudo-inverses computed once.
         self._solve = StrainSolver(self.description)
@@ -187,55 +149,6 @@ class KinematicsNode(Node):
             f'{self.resolve_topic_name("wire_strain")!r}')
 
     # parameters -----------------------------------------------------------------------------
-    def _declare_parameters(self) -> tuple[RobotDescription, KinematicsConfig]:
-        robot = self.declare_parameter(
-            'robot', DEFAULT_ROBOT,
-            _descriptor('shipped robot id (goergen_3wire, fish_3segment, atbr_tendril) or path '
-                        'of a robot description YAML file; fixes wire and section ids',
-                        ParameterType.PARAMETER_STRING, read_only=True)).value
-        description = load_robot(robot)
-        base_frame = self.declare_parameter(
-            'base_frame_id', description.base_frame,
-            _descriptor("frame_id of every output (default: the description's base_frame)",
-                        ParameterType.PARAMETER_STRING)).value
-        if not base_frame:
-            raise ValueError(f'parameter base_frame_id must not be empty, got {base_frame!r}')
-        samples = self.declare_parameter(
-            'backbone_samples', 10,
-            _descriptor('poses per section on the backbone path [1]',
-                        ParameterType.PARAMETER_INTEGER, int_range=(2, 200))).value
-        markers = self.declare_parameter(
-            'publish_markers', True,
-            _descriptor('publish the markers topic (backbone, wires, disks)',
-                        ParameterType.PARAMETER_BOOL)).value
-        markers_period = declare(
-            self, 'markers_period', 0.1,
-            _descriptor('minimum time between two markers messages [s]; 0 = one per input',
-                        ParameterType.PARAMETER_DOUBLE, float_range=(0.0, 10.0))).value
-        diag_period = declare(
-            self, 'diagnostics_period', 1.0,
-            _descriptor('period of the /diagnostics status [s]',
-                        ParameterType.PARAMETER_DOUBLE, float_range=(0.05, 60.0))).value
-        backbone_period = declare(
-            self, 'backbone_period', 0.02,
-            _descriptor('minimum time between two backbone messages [s]; 0 = one per input',
-                        ParameterType.PARAMETER_DOUBLE, float_range=(0.0, 10.0))).value
-        executor = self.declare_parameter(
-            'executor', 'events',
-            _descriptor("executor spinning the node: 'events' (lowest latency) or 'single'",
-                        ParameterType.PARAMETER_STRING, read_only=True)).value
-        if executor not in EXECUTORS:
-            raise ValueError(f'parameter executor must be one of {EXECUTORS}, got {executor!r}')
-        self.hardware_id = robot_hardware_id(self.declare_parameter(
-            'hardware_id', '', _descriptor(HARDWARE_ID_TEXT, ParameterType.PARAMETER_STRING,
-                                           read_only=True)).value,
-            self.get_namespace(), description.id)
-        return description, KinematicsConfig(
-            robot=robot, base_frame_id=base_frame, backbone_samples=int(samples),
-            publish_markers=bool(markers), markers_period=float(markers_period),
-            diagnostics_period=float(diag_period), backbone_period=float(backbone_period),
-            executor=executor)
-
     def _validate_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
         for p in params:
             if p.name == 'base_frame_id' and not p.value:
@@ -245,17 +158,7 @@ class KinematicsNode(Node):
 
     def _apply_parameters(self, params: Sequence[Parameter]) -> None:
         changes = {p.name: p.value for p in params}
-        c = self.config
-        self.config = KinematicsConfig(
-            robot=c.robot,
-            base_frame_id=changes.get('base_frame_id', c.base_frame_id),
-            backbone_samples=int(changes.get('backbone_samples', c.backbone_samples)),
-            publish_markers=bool(changes.get('publish_markers', c.publish_markers)),
-            markers_period=float(changes.get('markers_period', c.markers_period)),
-            diagnostics_period=float(changes.get('diagnostics_period',
-                                                 c.diagnostics_period)),
-            backbone_period=float(changes.get('backbone_period', c.backbone_period)),
-            executor=c.executor)
+        self.config = updated_config(self.config, changes)
         if {'base_frame_id', 'backbone_samples'} & changes.keys():
             self._build_buffers()
         if 'diagnostics_period' in changes:
