@@ -35,8 +35,8 @@ Inverse (``arcs_from_strains``)
     linear in the bending vector ``(u, v)`` (and in ``l`` when the length is free) for a given
     ``t``. It is solved in the least-squares sense for any n >= 2 wires at any angles and offsets
     (one unknown ``u`` for planar sections, signed kappa), and the spacer-disk factor is made
-    consistent by a bracketed root (``scipy.optimize.brentq``) of
-    ``G(t) = t S(t) - |S (u, v)|`` on ``[0, n pi]``. For three equal wires at 120 deg and
+    consistent by a bracketed root (``scipy.optimize.brentq``) of ``G(t) = t S(t) - |S (u, v)|``
+    on ``[0, n pi]`` (:mod:`sma_kinematics.spacer_root`). For three equal wires at 120 deg and
     ``n -> inf`` this is the closed form of Webster & Jones / ATBR eq. 3 (see
     :func:`arc_from_three_lengths`). The matrix of the linear system depends on the geometry
     only: :class:`StrainSolver` pseudo-inverts it once per robot, and
@@ -50,10 +50,10 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize._zeros import _brentq
 
 from .arc import Arc, arcs_to_array
 from .errors import ConfigurationError, InconsistentStrainsError
+from .spacer_root import SectionPlan, spacer_root
 
 __all__ = ['wire_path_length', 'wire_strains', 'arcs_from_strains', 'wire_geometry',
            'arc_from_three_lengths', 'WireGeometry', 'StrainSolver', 'strain_solver']
@@ -212,48 +212,17 @@ def arc_from_three_lengths(l1: float, l2: float, l3: float, offset: float) -> Ar
     return Arc(kappa, phi, total / 3.0)
 
 
-class _SectionPlan:
-    """Precomputed inverse of one section (see :class:`StrainSolver`)."""
-
-    __slots__ = ('index', 'id', 'wires', 'free', 'planar', 'n_segments', 'length', 'rows',
-                 'const', 'error')
-
-    def __init__(self, index: int, section_id: str, wires: NDArray, free: bool, planar: bool,
-                 n_segments: float, length: float | None) -> None:
-        self.index = index
-        self.id = section_id
-        self.wires = wires                  # channel indices of the section
-        self.free = free                    # length estimated from the strains
-        self.planar = planar
-        self.n_segments = n_segments        # inf: ideally guided lines
-        self.length = length                # fixed length [m] or None
-        self.rows = slice(0, 0)             # rows of the section in the stacked pseudo-inverse
-        self.const: tuple[float, ...] = ()  # P (l, ..., l) of a fixed-length section
-        # (exception class, message) raised on every solve: an undeterminable section.
-        self.error: tuple[type[ValueError], str] | None = None
-
-    @property
-    def guided(self) -> bool:
-        return math.isinf(self.n_segments)
-
-
 class _GuidedGroup:
     """Ideally guided sections of one kind (free/fixed length, planar/spatial), vectorised."""
 
     __slots__ = ('free', 'planar', 'sections', 'rows', 'lengths')
 
-    def __init__(self, plans: list[_SectionPlan]) -> None:
+    def __init__(self, plans: list[SectionPlan]) -> None:
         self.free = plans[0].free
         self.planar = plans[0].planar
         self.sections = np.array([p.index for p in plans])
         self.rows = np.array([np.arange(p.rows.start, p.rows.stop) for p in plans])
         self.lengths = None if self.free else np.array([p.length for p in plans])
-
-
-def _sinc_half(t: float, n_segments: float) -> float:
-    """``S = sinc(t / 2n) = sin(x) / x`` with ``x = t / 2n`` (1 at x = 0)."""
-    x = t / (2.0 * n_segments)
-    return math.sin(x) / x if x != 0.0 else 1.0
 
 
 class StrainSolver:
@@ -298,7 +267,7 @@ class StrainSolver:
         n_w = len(description.wires)
         self._n_wires = n_w
         self._n_sections = len(description.sections)
-        plans: list[_SectionPlan] = []
+        plans: list[SectionPlan] = []
         blocks: list[tuple[slice, NDArray, NDArray]] = []
         consts: list[NDArray] = []
         row = 0
@@ -306,9 +275,9 @@ class StrainSolver:
             idx = np.flatnonzero(g.section_index == i)
             free = (sec.kind == 'tendril') if free_length is None else bool(free_length)
             n_seg = g.n_segments[idx]
-            plan = _SectionPlan(i, sec.id, idx, free, sec.planar,
-                                float(n_seg[0]) if idx.size else math.inf,
-                                None if free else float(sec.length))
+            plan = SectionPlan(i, sec.id, idx, free, sec.planar,
+                               float(n_seg[0]) if idx.size else math.inf,
+                               None if free else float(sec.length))
             plans.append(plan)
             if idx.size == 0:
                 plan.error = (InconsistentStrainsError, f'section {sec.id!r} has no wires')
@@ -347,7 +316,7 @@ class StrainSolver:
         self._scales = list(zip(g.straight_length.tolist(), self._unstrained.tolist()))
         self._const = np.concatenate(consts) if consts else np.zeros(0)
         self._plans = plans
-        kinds: dict[tuple[bool, bool], list[_SectionPlan]] = {}
+        kinds: dict[tuple[bool, bool], list[SectionPlan]] = {}
         for p in plans:
             if p.error is None and p.guided:
                 kinds.setdefault((p.free, p.planar), []).append(p)
@@ -397,7 +366,7 @@ class StrainSolver:
             if plan.error is not None:
                 cls, text = plan.error
                 raise cls(text)
-            arcs.append(Arc._make(_spacer_root(plan, q[plan.rows], targets)))
+            arcs.append(Arc._make(spacer_root(plan, q[plan.rows], targets)))
         return arcs
 
     def partial(self, strains: ArrayLike) -> tuple[list[Arc], tuple[int, ...]]:
@@ -520,8 +489,8 @@ class StrainSolver:
                 continue
             for r in range(flat_t.shape[0]):
                 try:
-                    flat_out[r, plan.index] = _spacer_root(plan, flat_q[r, plan.rows].tolist(),
-                                                           flat_t[r])
+                    flat_out[r, plan.index] = spacer_root(plan, flat_q[r, plan.rows].tolist(),
+                                                          flat_t[r])
                 except InconsistentStrainsError as exc:
                     if not batch:
                         raise
@@ -536,65 +505,6 @@ def _dot(row: list[float], values: list[float]) -> float:
         acc += a * b
     return acc
 
-
-def _spacer_root(plan: _SectionPlan, q: list[float], targets: Sequence[float]) -> tuple:
-    """``(kappa, phi, l)`` of a spacer-disk section from ``q = P L`` (module docstring);
-    ``targets`` the path lengths of every wire (for the messages)."""
-    n = plan.n_segments
-    two_n = 2.0 * n
-    c = plan.const
-    # G(t) with the spacer factor S = sinc(t / 2n) inlined (as _sinc_half)
-    if plan.free:
-        norm = math.hypot(*q[1:])
-
-        def g_fun(t: float) -> float:
-            x = t / two_n
-            return t * (math.sin(x) / x if x != 0.0 else 1.0) - norm
-    elif plan.planar:
-        c0, q0 = c[0], q[0]
-
-        def g_fun(t: float) -> float:
-            x = t / two_n
-            s = math.sin(x) / x if x != 0.0 else 1.0
-            return t * s - abs(s * c0 - q0)
-    else:
-        c0, c1, q0, q1 = c[0], c[1], q[0], q[1]
-
-        def g_fun(t: float) -> float:
-            x = t / two_n
-            s = math.sin(x) / x if x != 0.0 else 1.0
-            return t * s - math.hypot(s * c0 - q0, s * c1 - q1)
-
-    if g_fun(0.0) >= 0.0:
-        t = 0.0
-    else:
-        top = n * math.pi
-        if not g_fun(top) > 0.0:
-            raise InconsistentStrainsError(
-                f'section {plan.id!r}: no configuration with < 180 deg per spacer segment '
-                f'gives path lengths {np.asarray(targets)[plan.wires]!r} m')
-        # scipy.optimize.brentq's compiled core, the same root: without the wrapper's argument
-        # checks and per-evaluation NaN test (G is finite here), a third of a solve's cost
-        t = _brentq(g_fun, 0.0, top, 1e-300, _RTOL, 200, (), False, True)
-    s = _sinc_half(t, n)
-    # The solution w = (S w) / S: fixed length S P (l..l) - q, free length -q.
-    if plan.free:
-        ell, bend = -q[0] / s, [-x / s for x in q[1:]]
-    else:
-        ell, bend = plan.length, [(s * ci - qi) / s for ci, qi in zip(c, q)]
-    if ell <= 0.0:
-        raise InconsistentStrainsError(
-            f'section {plan.id!r}: path lengths {np.asarray(targets)[plan.wires]!r} m give a '
-            f'non-positive length {ell!r} m')
-    if plan.planar:
-        return bend[0] / ell, 0.0, ell
-    u, v = bend
-    # Magnitude from the root (consistent with S), direction from the least-squares vector.
-    return (t / ell if t > 0.0 else math.hypot(u, v) / ell), math.atan2(v, u), ell
-
-
-#: relative tolerance of the spacer root: brentq's smallest (4 eps)
-_RTOL = 4.0 * float(np.finfo(float).eps)
 
 _SOLVER_CACHE: dict[tuple[int, bool | None], tuple[object, StrainSolver]] = {}
 
