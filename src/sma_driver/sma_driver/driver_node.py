@@ -7,7 +7,8 @@ publishing ``wire_states`` at the sensing current; *activate* is the only state 
 commanded current flows; *deactivate*, *cleanup* and *shutdown* bring every channel to zero and
 (cleanup, shutdown) close the hardware. ``autostart`` (default true) walks the node to active.
 
-Every current passes :class:`sma_driver.safety.SafetySupervisor` first. A
+Every current passes :class:`sma_driver.safety.SafetySupervisor` first; what a tick does to the
+hardware is :class:`sma_driver.driver_loop.DriverLoop`. A
 :class:`~sma_hardware_interface.BackendError` from any backend call never stops the node: it
 reports ERROR on ``/diagnostics``, commands zero where it can, closes the backend and reopens
 it with exponential backoff (``reconnect_delay`` doubling up to ``reconnect_max_delay``), then
@@ -46,7 +47,7 @@ from sma_common.parameters import descriptor as _descriptor
 from sma_common.parameters import integers_as_doubles
 from sma_description import load_robot
 from sma_description.errors import RobotDescriptionError
-from sma_hardware_interface import BackendError, CommandRejected, Health, reset_faults
+from sma_hardware_interface import BackendError, CommandRejected
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
@@ -54,13 +55,13 @@ from . import diagnostics
 from .backends import create_backend
 from .command_message import command_values
 from .config import DriverConfig, absolute_limits, validate_config, wire_thermal_models
+from .driver_loop import DriverLoop
 from .driver_parameters import declare_driver_parameters
 from .errors import DriverConfigError
 from .lifecycle_requests import answer_every_request
 from .message_fields import float_field as _float_field
 from .message_fields import set_stamp as _set_stamp
 from .open_circuit import OPEN_CIRCUIT_TIME  # noqa: F401 - importable from here as before
-from .open_circuit import OpenCircuitDetector
 from .parameter_updates import apply_to_supervisor, check_update
 from .safety import SafetySupervisor, ThermalGuard
 from .sim_truth import SimTruthMessages
@@ -106,20 +107,10 @@ class DriverNode(LifecycleNode):
             absolute_limits(d), d.max_channels_on, guard, self.config.command_timeout,
             self.config.max_current, self.config.sensing_current, names=self.wire_ids)
 
-        self.backend: Any = None
-        self.active = False
-        self.fault = ''
+        self._loop = DriverLoop(self.supervisor, self.wire_ids, lambda: self.config,
+                                self.get_logger(), self._publish_diagnostics, self._now)
         self.configure_error = ''
-        self.applied = np.zeros(self.n)
-        self._last_sample_current = np.full(self.n, math.nan)
-        self._last_sample_resistance = np.full(self.n, math.nan)
-        self._circuits = OpenCircuitDetector(self.n)
-        self._health: Health | None = None
         self._last_levels: tuple[int, ...] = ()
-        self._last_tick: float | None = None
-        self._next_reconnect = 0.0
-        self._reconnect_delay = self.config.reconnect_delay
-        self._reconnect_attempts = 0
         self._last_reject_log = -math.inf
         self._last_truth = -math.inf
         self._timer = None
@@ -150,13 +141,12 @@ class DriverNode(LifecycleNode):
         self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics, clock=self._steady)
         answer_every_request(self)
 
-        # the hot path's preallocated objects: one message, its arrays, scratch buffers
+        # the hot path's preallocated objects: one message and its arrays
         self._states_msg = JointState()
         self._states_msg.name = self.wire_ids
         self._position = _float_field(self._states_msg, 'position', self.n)
         self._effort = _float_field(self._states_msg, 'effort', self.n)
         self._position[:] = math.nan
-        self._guard_current = np.zeros(self.n)
         self._truth_period = 1.0 / self.config.sim_truth_rate
         self._truth = SimTruthMessages(d)
         self._sections_msg, self._tip_msg = self._truth.sections, self._truth.tip
@@ -199,13 +189,13 @@ class DriverNode(LifecycleNode):
         if changes:
             self.config = self.config.replace(**changes)
         if self.backend is not None:
-            self._apply(self._now())
+            self._loop.apply(self._now())
 
     # lifecycle ----------------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            self.backend = create_backend(self.config.backend, self.description,
-                                          **self.config.backend_params)
+            backend = create_backend(self.config.backend, self.description,
+                                     **self.config.backend_params)
         except Exception as exc:   # any constructor failure (e.g. OSError of a port) is reported
             self.configure_error = f'backend {self.config.backend!r}: {exc}'
             if not self.config.autostart:
@@ -213,17 +203,9 @@ class DriverNode(LifecycleNode):
                 self.get_logger().error(self.configure_error)
             return TransitionCallbackReturn.FAILURE
         if self.config.backend == 'sim':
-            self.backend.link_down = bool(self.get_parameter('sim_link_down').value)
+            backend.link_down = bool(self.get_parameter('sim_link_down').value)
         self.configure_error = ''
-        self.fault = ''
-        self._reconnect_delay = self.config.reconnect_delay
-        try:
-            self.backend.open()
-            self._health = self.backend.health()
-        except BackendError as exc:
-            self._on_fault(exc, self._now())
-        self.applied = np.full(self.n, -1.0)   # force the first write
-        self._apply(self._now())
+        self._loop.open(backend)
         self._timer = self.create_timer(1.0 / self.config.publish_rate, self._tick,
                                         clock=self._steady)
         self.get_logger().info(
@@ -233,15 +215,15 @@ class DriverNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.supervisor.clear_command()
-        self.active = True
-        self._apply(self._now())
+        self._loop.active = True
+        self._loop.apply(self._now())
         self.get_logger().info('active: commanded currents flow')
         return TransitionCallbackReturn.SUCCESS
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        self.active = False
+        self._loop.active = False
         self.supervisor.clear_command()
-        self._apply(self._now())
+        self._loop.apply(self._now())
         self.get_logger().info('inactive: commanded currents zero')
         return TransitionCallbackReturn.SUCCESS
 
@@ -263,181 +245,75 @@ class DriverNode(LifecycleNode):
         The hardware comes first (no ROS call can stop it from being zeroed); the timer is
         destroyed last, and a failure to destroy it (context already shut down) is ignored.
         """
-        self.active = False
+        self._loop.active = False
         self.supervisor.clear_command()
-        backend, self.backend = self.backend, None
-        if backend is not None:
-            try:
-                backend.set_currents(np.zeros(self.n))
-            except (BackendError, CommandRejected):
-                pass
-            try:
-                backend.close()
-            except BackendError as exc:
-                self.get_logger().warning(f'closing the backend failed: {exc}')
+        self._loop.release()
         if self._timer is not None:
             timer, self._timer = self._timer, None
             try:
                 self.destroy_timer(timer)
             except Exception:    # noqa: BLE001 - teardown after the context ended
                 pass
-        self.applied = np.zeros(self.n)
 
     # the loop -----------------------------------------------------------------------------
     def _now(self) -> float:
         """Seconds on the steady clock: the time base of every guard."""
         return time.monotonic()
 
-    def _apply(self, now: float) -> None:
-        """Write the supervisor's output to the backend if it changed."""
-        if self.backend is None or self.fault:
-            return
-        out = self.supervisor.output(now, self.active)
-        if self._circuits.any_cut:
-            out[self._cut] = 0.0
-        if (out != self.applied).any():
-            try:
-                self.backend.set_currents(out)
-            except BackendError as exc:
-                self._on_fault(exc, now)
-                return
-            self.applied = out
-
-    def _on_fault(self, exc: Exception, now: float) -> None:
-        first = not self.fault
-        self.fault = str(exc) or type(exc).__name__
-        try:
-            self.backend.set_currents(np.zeros(self.n))
-        except BackendError:
-            pass
-        try:
-            self.backend.close()
-        except BackendError:
-            pass
-        self.applied = np.zeros(self.n)
-        self._next_reconnect = now + self._reconnect_delay
-        if first:
-            self.get_logger().error(f'hardware fault: {self.fault}; reconnecting')
-            self._publish_diagnostics()
-
-    def _reconnect(self, now: float) -> None:
-        self._reconnect_attempts += 1
-        try:
-            self.backend.open()
-            self._health = self.backend.health()
-        except BackendError as exc:
-            self.fault = str(exc) or type(exc).__name__
-            self._reconnect_delay = min(2.0 * self._reconnect_delay,
-                                        self.config.reconnect_max_delay)
-            self._next_reconnect = now + self._reconnect_delay
-            return
-        self.get_logger().info(
-            f'hardware back after {self._reconnect_attempts} attempt(s): {self.fault}')
-        self.fault = ''
-        self._reconnect_delay = self.config.reconnect_delay
-        self._reconnect_attempts = 0
-        self.applied = np.full(self.n, -1.0)
-        self._apply(now)
-        self._publish_diagnostics()
-
     def _tick(self) -> None:
-        """Sample, guard, apply, publish: the hot path, run at ``publish_rate``.
+        """Take the newest command, run the loop's tick (:meth:`DriverLoop.step`), publish the
+        sample on wire_states (and, at ``sim_truth_rate``, the simulator's ground truth): the
+        hot path, run at ``publish_rate``.
 
         One clock read, no per-tick allocation besides the backend's sample and the numpy
         temporaries of a few vector operations; diagnostics are published here only when a
-        level changes (:meth:`_levels` is a cheap signature), otherwise by their 1 Hz timer.
+        level changes (:meth:`DriverLoop.levels` is a cheap signature), otherwise by their
+        1 Hz timer.
         """
-        backend = self.backend
-        if backend is None:
+        if self._loop.backend is None:
             return
         self._take_command()
         now = time.monotonic()
-        if self.fault:
-            if now >= self._next_reconnect:
-                self._reconnect(now)
-            if self.fault:
-                self._last_tick = now
-                return
-        try:
-            sample = backend.sample()
-        except BackendError as exc:
-            self._on_fault(exc, now)
+        sample = self._loop.step(now)
+        if sample is None:
             return
-        if sample.lost:
-            # nothing arrived: nothing to publish; the next sample's step covers the gap
-            self._apply(now)
-            return
-        dt = 0.0 if self._last_tick is None else min(max(now - self._last_tick, 0.0), 0.1)
-        self._last_tick = now
-        current, resistance = sample.current, sample.resistance
-        guard_current = self._guard_current
-        np.copyto(guard_current, self.applied)
-        np.copyto(guard_current, current, where=np.isfinite(current))
-        if self.supervisor.observe(guard_current, resistance, dt):
-            for k in np.flatnonzero(self.supervisor.guard.tripped):
-                self.get_logger().error(
-                    f'{self.wire_ids[k]} tripped: {self.supervisor.guard.trip_reason[k]}',
-                    throttle_duration_sec=1.0)
-        self._apply(now)
-        self._track_open_circuit(current, now)
-        self._last_sample_current = current
-        self._last_sample_resistance = resistance
         msg = self._states_msg
         _set_stamp(msg.header.stamp, self.get_clock().now().nanoseconds)
-        self._position[:] = resistance
+        self._position[:] = sample.resistance
         effort = self._effort
-        effort[:] = current
+        effort[:] = sample.current
         np.copyto(effort, 0.0, where=(effort < 0.0) & (effort > -NEGATIVE_NOISE))
         self.pub_states.publish(msg)
         if self.pub_sim_sections is not None and now - self._last_truth >= self._truth_period:
             self._last_truth = now
             self._publish_truth(msg.header.stamp)
-        if self._levels(now) != self._last_levels:
+        if self._loop.levels(now) != self._last_levels:
             self._publish_diagnostics()
 
     def _track_open_circuit(self, measured: np.ndarray, now: float) -> None:
-        """Open-circuit check of one sample (:meth:`OpenCircuitDetector.track`)."""
-        self._circuits.track(self.applied, measured, now, self._refresh_backend_cut,
-                             self._cut_open_circuits)
+        """Open-circuit check of one sample (:meth:`DriverLoop.track_open_circuit`)."""
+        self._loop.track_open_circuit(measured, now)
 
-    def _cut_open_circuits(self, opened: np.ndarray, applied: np.ndarray, now: float) -> None:
-        """No current into an open circuit (a loose connector may arc): the channels are cut
-        to zero, latched until ~/reset; the wires stay ERROR on /diagnostics."""
-        for k in np.flatnonzero(opened):
-            self.get_logger().error(
-                f'{self.wire_ids[k]}: commanded {applied[k]:.3f} A does not flow (open '
-                f'circuit); channel cut to 0 A until ~/reset')
-        self._apply(now)
-
-    def _refresh_backend_cut(self) -> np.ndarray:
-        """Fetch the backend's health now and take its ``channel_cut`` mask; return the
-        channels it released since the last refresh (their open-circuit timers restart)."""
-        try:
-            self._health = self.backend.health()
-        except BackendError as exc:
-            self._on_fault(exc, self._now())
-            return np.zeros(self.n, dtype=bool)
-        return self._circuits.take_backend_cut(self._health.channel_cut)
+    # the loop's state, as the node's clients read it
+    @property
+    def backend(self) -> Any:
+        """The configured backend (None before configure and after cleanup)."""
+        return self._loop.backend
 
     @property
-    def _cut(self) -> np.ndarray:
-        """Channels cut to 0 A as open circuits, latched until ~/reset."""
-        return self._circuits.cut
+    def applied(self) -> np.ndarray:
+        """The currents [A] last written to the backend."""
+        return self._loop.applied
 
-    @property
-    def _open_circuit(self) -> np.ndarray:
-        """Channels reported as open circuits on /diagnostics."""
-        return self._circuits.open_circuit
+    @applied.setter
+    def applied(self, value: np.ndarray) -> None:
+        self._loop.applied = value
 
-    def _levels(self, now: float | None = None) -> tuple:
-        """A cheap signature of everything that decides a diagnostic level."""
-        s = self.supervisor
-        if now is None:
-            now = self._now()
-        return (bool(self.fault), s.estop.latched, s.enabled,
-                self.active and s.watchdog.expired(now),
-                s.guard.tripped.tobytes(), self._open_circuit.tobytes(),
-                self._circuits.backend_cut.tobytes())
+    _last_tick = property(lambda self: self._loop.last_tick)
+    _last_sample_current = property(lambda self: self._loop.last_current)
+    _last_sample_resistance = property(lambda self: self._loop.last_resistance)
+    _cut = property(lambda self: self._loop.circuits.cut)
+    _open_circuit = property(lambda self: self._loop.circuits.open_circuit)
 
     def _publish_truth(self, stamp: Any) -> None:
         """Publish the simulator's ground truth (sim backend) on sim/wires, sim/sections and
@@ -445,7 +321,7 @@ class DriverNode(LifecycleNode):
         try:
             truth = self.backend.truth()
         except BackendError as exc:
-            self._on_fault(exc, self._now())
+            self._loop.fail(exc, self._now())
             return
         self.pub_sim_wires.publish(
             self._truth.fill_wires(stamp, truth, self.backend.applied_currents()))
@@ -454,28 +330,16 @@ class DriverNode(LifecycleNode):
         self.pub_sim_tip.publish(tip)
 
     def _publish_diagnostics(self) -> None:
+        """Publish the driver's and every wire's status on /diagnostics (:meth:`DriverLoop.assess`,
+        the backend's health fetched first)."""
         now = self._now()
-        if self.backend is not None and not self.fault:
-            self._refresh_backend_cut()
-        state = self._state_label()
-        a = diagnostics.assess(
-            lifecycle_state=state, backend_name=self.config.backend, fault=self.fault,
-            safety=self.supervisor.state(now), health=self._health, wire_ids=self.wire_ids,
-            current=self._last_sample_current, resistance=self._last_sample_resistance,
-            applied=self.applied, limits=self.supervisor.limits,
-            temperature=self.supervisor.guard.temperature,
-            max_temperature=self.supervisor.guard.max_temperature,
-            open_circuit=tuple(self._open_circuit), active=self.active,
-            reconnect_attempts=self._reconnect_attempts)
-        self._last_levels = self._levels()
+        if self.backend is not None and not self._loop.fault:
+            self._loop.refresh_backend_cut()
+        a = self._loop.assess(now, self.config.backend)
+        self._last_levels = self._loop.levels(self._now())
         self.pub_diag.publish(diagnostics.build_array(
             a, self.wire_ids, self.hardware_id, self.get_clock().now().to_msg(),
             self.get_fully_qualified_name()))
-
-    def _state_label(self) -> str:
-        if self.active:
-            return 'active'
-        return 'inactive' if self.backend is not None else 'unconfigured'
 
     # commands and services ----------------------------------------------------------------
     def _take_command(self) -> None:
@@ -507,7 +371,7 @@ class DriverNode(LifecycleNode):
     def _on_estop(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
         self.supervisor.estop.trigger('~/estop service')
-        self._apply(self._now())
+        self._loop.apply(self._now())
         self.get_logger().warning('e-stop latched: zero current until ~/reset')
         self._publish_diagnostics()
         response.success = True
@@ -516,16 +380,8 @@ class DriverNode(LifecycleNode):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response
                   ) -> Trigger.Response:
-        ok, message = self.supervisor.reset()
-        if self.backend is not None:
-            released = reset_faults(self.backend)
-            if released:
-                message += f'; backend faults released {released!r}'
-        released = self._circuits.release()
-        if released:
-            names = [self.wire_ids[k] for k in released]
-            message += f'; open-circuit channels {names!r} re-enabled'
-        self._apply(self._now())
+        ok, message = self._loop.reset()
+        self._loop.apply(self._now())
         self.get_logger().info(f'reset: {message}')
         self._publish_diagnostics()
         response.success = ok
@@ -535,7 +391,7 @@ class DriverNode(LifecycleNode):
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response
                    ) -> SetBool.Response:
         self.supervisor.enabled = bool(request.data)
-        self._apply(self._now())
+        self._loop.apply(self._now())
         self._publish_diagnostics()
         response.success = True
         response.message = 'enabled' if request.data else 'disabled: sensing current only'
