@@ -59,9 +59,8 @@ from .driver_loop import DriverLoop
 from .driver_parameters import declare_driver_parameters
 from .errors import DriverConfigError
 from .lifecycle_requests import answer_every_request
-from .message_fields import float_field as _float_field
+from .message_fields import float_field
 from .message_fields import set_stamp as _set_stamp
-from .open_circuit import OPEN_CIRCUIT_TIME  # noqa: F401 - importable from here as before
 from .parameter_updates import apply_to_supervisor, check_update
 from .safety import SafetySupervisor, ThermalGuard
 from .sim_truth import SimTruthMessages
@@ -144,8 +143,8 @@ class DriverNode(LifecycleNode):
         # the hot path's preallocated objects: one message and its arrays
         self._states_msg = JointState()
         self._states_msg.name = self.wire_ids
-        self._position = _float_field(self._states_msg, 'position', self.n)
-        self._effort = _float_field(self._states_msg, 'effort', self.n)
+        self._position = float_field(self._states_msg, 'position', self.n)
+        self._effort = float_field(self._states_msg, 'effort', self.n)
         self._position[:] = math.nan
         self._truth_period = 1.0 / self.config.sim_truth_rate
         self._truth = SimTruthMessages(d)
@@ -290,10 +289,6 @@ class DriverNode(LifecycleNode):
         if self._loop.levels(now) != self._last_levels:
             self._publish_diagnostics()
 
-    def _track_open_circuit(self, measured: np.ndarray, now: float) -> None:
-        """Open-circuit check of one sample (:meth:`DriverLoop.track_open_circuit`)."""
-        self._loop.track_open_circuit(measured, now)
-
     # the loop's state, as the node's clients read it
     @property
     def backend(self) -> Any:
@@ -308,12 +303,6 @@ class DriverNode(LifecycleNode):
     @applied.setter
     def applied(self, value: np.ndarray) -> None:
         self._loop.applied = value
-
-    _last_tick = property(lambda self: self._loop.last_tick)
-    _last_sample_current = property(lambda self: self._loop.last_current)
-    _last_sample_resistance = property(lambda self: self._loop.last_resistance)
-    _cut = property(lambda self: self._loop.circuits.cut)
-    _open_circuit = property(lambda self: self._loop.circuits.open_circuit)
 
     def _publish_truth(self, stamp: Any) -> None:
         """Publish the simulator's ground truth (sim backend) on sim/wires, sim/sections and

@@ -3,8 +3,9 @@
 Every parameter is declared here with its description (units), type, range and read-only flag
 (topology and hardware are read-only); the values are read into a
 :class:`~sma_driver.config.DriverConfig`, which :func:`~sma_driver.config.validate_config`
-checks once. Run-time changes are validated by the node against its start configuration
-(:func:`~sma_driver.config.check_runtime_guard`).
+checks once. Run-time changes are validated against the node's start configuration by
+:func:`~sma_driver.parameter_updates.check_update` (which applies
+:func:`~sma_driver.config.check_runtime_guard` to the guards).
 """
 
 from __future__ import annotations

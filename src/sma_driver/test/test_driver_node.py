@@ -371,7 +371,7 @@ def inprocess_driver(request):
 
 def test_float_field_view_writes_into_the_message_in_place():
     from sensor_msgs.msg import JointState
-    from sma_driver.driver_node import _float_field
+    from sma_driver.message_fields import float_field as _float_field
     msg = JointState()
     view = _float_field(msg, 'effort', 3)
     view[:] = [0.1, 0.2, 0.3]
@@ -390,11 +390,11 @@ def test_tick_publishes_the_sample_it_took(inprocess_driver):
     ros1, steady1 = node.get_clock().now().nanoseconds, time.monotonic()
     msg = node._states_msg
     np.testing.assert_array_equal(np.asarray(msg.effort),
-                                  np.maximum(node._last_sample_current, 0.0))
-    np.testing.assert_array_equal(np.asarray(msg.position), node._last_sample_resistance)
+                                  np.maximum(node._loop.last_current, 0.0))
+    np.testing.assert_array_equal(np.asarray(msg.position), node._loop.last_resistance)
     stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
     assert ros0 <= stamp_ns <= ros1
-    assert steady0 <= node._last_tick <= steady1
+    assert steady0 <= node._loop.last_tick <= steady1
 
 
 def test_sim_truth_pose_is_the_kinematics_of_the_truth_sections(inprocess_driver):
@@ -522,7 +522,7 @@ def test_channel_revived_by_the_backend_gets_the_full_open_circuit_time(inproces
     the zero it was held at in its first sample: that is not an open circuit. A channel whose
     current still does not flow a full OPEN_CIRCUIT_TIME after the revival is cut."""
     from sma_hardware_interface import Health, HealthLevel
-    from sma_driver.driver_node import OPEN_CIRCUIT_TIME
+    from sma_driver.open_circuit import OPEN_CIRCUIT_TIME
     node = inprocess_driver
     cut = [(False, True, False)]
     monkeypatch.setattr(node.backend, 'health', lambda: Health(
@@ -532,26 +532,26 @@ def test_channel_revived_by_the_backend_gets_the_full_open_circuit_time(inproces
     t = 100.0
     step = 0.3 * OPEN_CIRCUIT_TIME
     for _ in range(10):                        # w2 unmeasured while the backend holds it
-        node._track_open_circuit(np.array([0.3, nan, 0.02]), t)
+        node._loop.track_open_circuit(np.array([0.3, nan, 0.02]), t)
         t += step
-    assert not node._cut.any()
+    assert not node._loop.circuits.cut.any()
     cut[0] = (False, False, False)             # revived; its first samples still read 0 A
     for _ in range(3):
-        node._track_open_circuit(np.array([0.3, 0.0, 0.02]), t)
+        node._loop.track_open_circuit(np.array([0.3, 0.0, 0.02]), t)
         t += step
-    assert not node._cut.any()
-    node._track_open_circuit(np.array([0.3, 0.3, 0.02]), t)   # the current flows again
-    assert not node._cut.any() and not node._open_circuit.any()
+    assert not node._loop.circuits.cut.any()
+    node._loop.track_open_circuit(np.array([0.3, 0.3, 0.02]), t)   # the current flows again
+    assert not node._loop.circuits.cut.any() and not node._loop.circuits.open_circuit.any()
     # w2 held and revived again, but now its current never flows: cut after the full time
     cut[0] = (False, True, False)
     for _ in range(10):
-        node._track_open_circuit(np.array([0.3, nan, 0.02]), t)
+        node._loop.track_open_circuit(np.array([0.3, nan, 0.02]), t)
         t += step
     cut[0] = (False, False, False)
     t_revived = t
-    while not node._cut[1]:
-        node._track_open_circuit(np.array([0.3, 0.0, 0.02]), t)
+    while not node._loop.circuits.cut[1]:
+        node._loop.track_open_circuit(np.array([0.3, 0.0, 0.02]), t)
         assert t - t_revived < 3 * OPEN_CIRCUIT_TIME, 'an open circuit after revival not cut'
         t += step
     assert t - t_revived > OPEN_CIRCUIT_TIME
-    assert not node._cut[0] and not node._cut[2]
+    assert not node._loop.circuits.cut[0] and not node._loop.circuits.cut[2]
