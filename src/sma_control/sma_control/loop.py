@@ -122,10 +122,11 @@ class ControlLoop:
                                          SetpointLead(config.setpoint_lead), config, slopes)
             self._sections.append(section)
         self._pairs = [s for s in self._sections if isinstance(s, PairSection)]
-        #: the wires whose thermal laws compare commands with measured currents, and the
-        #: delay of the link found from them (one link carries every wire)
-        self._law_wires = [j for p in self._pairs if p.law is not None for j in p.pair]
-        self._link = LinkDelay(len(self._law_wires)) if self._law_wires else None
+        #: the pairs with a thermal law, their wires (plus, minus, pair after pair) and the
+        #: lags of their commands behind the measured currents
+        self._law_pairs = [p for p in self._pairs if p.law is not None]
+        self._law_wires = [j for p in self._law_pairs for j in p.pair]
+        self._link = LinkDelay(len(self._law_pairs)) if self._law_pairs else None
         self._all_pairs = len(self._pairs) == len(self._sections)
         self._spatial_wires = tuple(
             j for s, sec in zip(self._sections, description.sections)
@@ -417,10 +418,10 @@ class ControlLoop:
         sig = self._sig
         rec = Record.empty(self._n)
         arcs = self._sensed_arcs(sig.filtered)
-        link = self._link
-        lag = link.measure([i_meas[j] for j in self._law_wires], dt) if link is not None else 0
-        for pair in self._pairs:
-            pair.start(i_meas, r, dt, lag)
+        if self._link is not None:
+            lags = self._link.measure([i_meas[j] for j in self._law_wires], dt)
+            for pair, lag in zip(self._law_pairs, lags):
+                pair.start(i_meas, r, dt, lag)
         for i, (plan, section) in enumerate(zip(self._plans, self._sections)):
             if plan is None:
                 section.idle()
@@ -442,10 +443,10 @@ class ControlLoop:
             out[j] = top if x > top else x
         out = self._relay_limit(out, flags)
         sig.last_currents = out
-        if link is not None:
-            link.command([out[j] for j in self._law_wires])
-        for pair in self._pairs:
-            pair.observe(out, dt)
+        if self._link is not None:
+            self._link.command([out[j] for j in self._law_wires])
+            for pair in self._law_pairs:
+                pair.observe(out, dt)
         err = [m - s if math.isfinite(s) else math.nan for m, s in zip(rec.meas, rec.sp)]
         sp, meas, err, p, i, d = np.array(rec.sp + rec.meas + err + rec.p + rec.i + rec.d
                                           ).reshape(6, self._n)

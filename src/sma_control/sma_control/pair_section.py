@@ -163,8 +163,8 @@ class PairSection(SectionControl):
     def start(self, i_meas: Any, r: Any, dt: float, lag: int) -> None:
         """Observed from the first sample on (a wire found without current is cold); the
         sample's measured currents, which flowed over the last ``dt`` [s] and are ``lag``
-        samples behind the commands (:class:`~sma_control.link_delay.LinkDelay`), correct
-        it."""
+        samples behind the pair's commands (:class:`~sma_control.link_delay.LinkDelay`),
+        correct it."""
         if self.law is not None:
             plus, minus = self.pair
             currents = (float(i_meas[plus]), float(i_meas[minus]))

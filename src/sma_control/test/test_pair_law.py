@@ -77,19 +77,19 @@ def _first_order(currents: list[tuple[float, float]], dt: float) -> list[float]:
 def test_measured_currents_on_an_ideal_link_leave_the_prediction_unchanged():
     """Every sample's measured current is the last command: the lag found is 0 and the
     state is the commanded prediction's, to rounding."""
-    lw, ref, link = law(), law(), LinkDelay(2)
+    lw, ref, link = law(), law(), LinkDelay(1)
     for lw_ in (lw, ref):
         lw_.start((0.0, 0.0), (R, R))
     rng = np.random.default_rng(1)
     last = (0.0, 0.0)
     for _ in range(400):
-        lw.measure(last, 0.005, link.measure(last, 0.005))
+        lw.measure(last, 0.005, link.measure(last, 0.005)[0])
         assert lw.state == pytest.approx(ref.state, rel=1e-12, abs=1e-15)
         last = (float(rng.uniform(0.05, 0.5)), 0.05)
         link.command(last)
         lw.observe(last, 0.005)
         ref.observe(last, 0.005)
-    assert link.lag == 0
+    assert link.lags == [0]
 
 
 @pytest.mark.parametrize('delay', [3, 10, 24])
@@ -97,15 +97,15 @@ def test_a_link_delay_is_recognised_and_the_state_stays_ahead_of_it(delay):
     """Commands reach the wire ``delay`` samples late: the observer finds that lag, and its
     state is the prediction of the commands (not the late measured heat), so the law sees
     no delay inside its loop."""
-    lw, ref, link = law(), law(), LinkDelay(2)
+    lw, ref, link = law(), law(), LinkDelay(1)
     for lw_ in (lw, ref):
         lw_.start((0.0, 0.0), (R, R))
     rng = np.random.default_rng(2)
     sent: list[tuple[float, float]] = [(0.0, 0.0)] * (delay + 1)
     for k in range(700):
-        lw.measure(sent[-1 - delay], 0.005, link.measure(sent[-1 - delay], 0.005))
+        lw.measure(sent[-1 - delay], 0.005, link.measure(sent[-1 - delay], 0.005)[0])
         if k > 200:
-            assert link.lag == delay
+            assert link.lags == [delay]
         if k > 400:      # the correction of the first, unrecognised samples has decayed
             assert lw.state[0] == pytest.approx(ref.state[0], rel=1e-6)
         cmd = (float(rng.uniform(0.05, 0.5)) if k % 20 == 0 else sent[-1][0], 0.05)
@@ -120,7 +120,7 @@ def test_currents_lost_on_a_bursty_link_enter_the_state_from_the_measurement():
     wins, three never flow), and commands alternating 0.45 / 0.1 A: only the 0.1 A ones flow.
     The commanded prediction alone holds ~20 times the heat of the wire; the observer's state
     is the heat of the currents that flowed (an independent first-order balance) within 1 %."""
-    lw, ref, link = law(), law(), LinkDelay(2)
+    lw, ref, link = law(), law(), LinkDelay(1)
     for lw_ in (lw, ref):
         lw_.start((0.0, 0.0), (R, R))
     dt, delay = 0.005, 6
@@ -132,7 +132,7 @@ def test_currents_lost_on_a_bursty_link_enter_the_state_from_the_measurement():
         if len(sent) > delay and k % 4 == 0:
             flowing = sent[-1 - delay]            # the burst's last command
         applied.append(flowing)
-        lw.measure(flowing, dt, link.measure(flowing, dt))
+        lw.measure(flowing, dt, link.measure(flowing, dt)[0])
         states.append(lw.state[0])
         cmd = (0.45 if k % 2 == 0 else 0.1, 0.05)
         sent.append(cmd)
