@@ -273,6 +273,10 @@ def run_case(args: argparse.Namespace, delay: float, section: str | None,
     if args.swim:
         return swim_figures(t, beta, list(d.section_ids), delay, args)
     k = list(d.section_ids).index(section)
+    if args.trace:
+        np.savetxt(f'{args.trace}-{section}-{angle_deg:g}deg-{delay * 1e3:.0f}ms.csv',
+                   np.column_stack([t, np.degrees(beta[:, k])]), delimiter=',', fmt='%.5f',
+                   header=f't [s], beta of {section} [deg] (target {angle_deg:g})')
     settle, mean_err, ptp = step_figures(t, beta[:, k], math.radians(angle_deg), 0.0)
     goal = GOAL_SETTLE[1] if delay >= 0.05 else GOAL_SETTLE[0]
     window = (t >= goal) & (t <= goal + HOLD)
@@ -306,7 +310,8 @@ def main(argv: list[str] | None = None) -> int:
                         "file; the controller keeps the shipped one): cases of "
                         "bench_pair_law.MISMATCH, e.g. 'convection +30 %%', or 'all'")
     p.add_argument('--trace', metavar='PREFIX',
-                   help='circle: write the judged samples to PREFIX-<delay>ms.csv')
+                   help='write the judged samples to PREFIX-<delay>ms.csv (circle) or '
+                        'PREFIX-<section>-<angle>deg-<delay>ms.csv (steps)')
     p.add_argument('--domain', type=int, default=DEFAULT_DOMAIN)
     args = p.parse_args(argv)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
