@@ -144,8 +144,8 @@ def test_channels_have_their_own_timers_and_each_is_reported_once():
     assert det.cut.tolist() == [True, True, False, False]
     for t in (0.2, 0.5, 1.0):
         rec.track(applied, [0.0, NAN, 0.02, 0.4], t)
-    assert [c[0].tolist() for c in rec.cuts] == [[True, False, False, False],
-                                                  [False, True, False, False]]
+    assert [c[0].tolist() for c in rec.cuts] == [
+        [True, False, False, False], [False, True, False, False]]
     assert [c[2] for c in rec.cuts] == [0.11, 0.16]
     assert det.open_circuit.tolist() == [True, True, False, False]
 
