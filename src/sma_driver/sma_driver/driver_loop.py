@@ -88,12 +88,12 @@ class DriverLoop:
         self.backend = backend
         self.fault = ''
         self._reconnect_delay = self._config().reconnect_delay
+        self.applied = np.full(self.n, -1.0)   # force the first write
         try:
             backend.open()
             self.health = backend.health()
         except BackendError as exc:
-            self.fail(exc, self._clock())
-        self.applied = np.full(self.n, -1.0)   # force the first write
+            self.fail(exc, self._clock())      # zero applied: nothing flows until reconnected
         self.apply(self._clock())
 
     def release(self) -> None:

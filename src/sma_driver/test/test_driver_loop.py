@@ -180,6 +180,24 @@ def test_open_forces_the_first_write_of_the_supervisor_output(rig):
     assert rig.loop.health.level == HealthLevel.OK and rig.loop.fault == ''
 
 
+def test_a_backend_that_fails_to_open_reports_zero_applied_current(rig):
+    """Configured while the link is down: the fault is latched, nothing is written, and the
+    currents reported as applied are 0 A -- not the internal "force the next write" marker
+    (it showed as applied_current -1 on /diagnostics until the reconnect); once the link is
+    back the reconnect writes the supervisor's output."""
+    rig.sim.link_down = True
+    rig.loop.open(rig.sim)
+    assert rig.loop.fault == 'sim backend: simulated link down'
+    assert rig.sim.writes == []
+    assert rig.loop.applied.tolist() == [0.0, 0.0, 0.0]
+    applied = [dict(values)['applied_current']
+               for values in rig.loop.assess(0.0, 'sim').wire_values]
+    assert all(float(a) == 0.0 for a in applied), applied
+    rig.sim.link_down = False
+    assert rig.tick(1.0) is not None and rig.loop.fault == ''
+    assert rig.loop.applied.tolist() == [SENSING] * 3
+
+
 def test_currents_are_written_only_when_they_change(rig):
     rig.start()
     assert len(rig.sim.writes) == 1                 # activation alone changes nothing
