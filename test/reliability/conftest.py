@@ -116,6 +116,25 @@ class Probe:
         t_end = self.states[-1][0]
         return np.mean([m[3] for m in self.states if m[0] >= t_end - last], axis=0)
 
+    def efforts_after(self, start: int, currents: Sequence[float] | None, count: int = 10,
+                      skip: int = 2, timeout: float = 10.0) -> np.ndarray:
+        """The measured currents [A], shape (count, n), of the ``wire_states`` received after
+        the first ``start`` + ``skip`` messages, spinning (and re-sending ``currents`` at 20 Hz)
+        until ``count`` of them are in: the samples the driver took after an event seen when
+        ``start`` messages had arrived, judged by message, not by a time window (a driver not
+        scheduled for a while sends nothing new, and the last messages received are then
+        older than the event). ``skip``: a message of another topic may overtake one of
+        ``wire_states`` in the middleware."""
+        first = start + skip
+        deadline = time.monotonic() + timeout
+        while len(self.states) < first + count:
+            assert time.monotonic() < deadline, (
+                f'{first + count - len(self.states)} more wire_states did not arrive')
+            if currents is not None:
+                self.send(currents)
+            self.graph.spin_for(0.05)
+        return np.array([m[3] for m in self.states[first:first + count]])
+
     def max_effort(self, t0: float = -math.inf) -> np.ndarray:
         """Largest measured current [A] per wire in the ``wire_states`` since ``t0``."""
         rows = [m[3] for m in self.states if m[0] >= t0]

@@ -229,8 +229,9 @@ def test_driver_guard_parameters_tighten_at_runtime_but_never_weaken(ros_graph, 
     st = probe.wire_status('w1')
     assert st is not None and probe.level(st) == 2, st
     assert 'overheat' in st.message and '330.0 K' in st.message, st.message
-    probe.hold([LIMIT, 0.0, 0.0], 0.3)
-    assert probe.effort(0.1)[0] == pytest.approx(0.0, abs=ATOL)
+    # every sample the driver takes after reporting the trip reads 0 A, the command held on
+    after = probe.efforts_after(len(probe.states), [LIMIT, 0.0, 0.0])
+    assert np.all(np.abs(after[:, 0]) <= ATOL), after[:, 0]
     # raising it back above the lowered value, up to the start value, is allowed
     assert probe.set_param('/sma_driver', 'max_wire_temperature', 473.15).successful
     assert not probe.set_param('/sma_driver', 'max_wire_temperature', 473.16).successful
@@ -263,8 +264,12 @@ def test_tendril_on_time_rule_cannot_be_turned_off_or_raised_at_runtime(ros_grap
     st = probe.wire_status(zone_id)
     assert st is not None and probe.level(st) == 2, st
     assert 'max_on_time 0.5 s' in st.message, st.message
-    probe.hold(zone, 0.3)
-    assert probe.effort(0.1)[3] == pytest.approx(0.0, abs=ATOL)
+    # every sample the driver takes after reporting the trip reads 0 A, the command held on
+    # (judged by message: the 0.1 s window of the last messages received, judged before,
+    # read 0.45 A once on the CI machine; a window can hold only samples from before the
+    # trip when the driver was not scheduled meanwhile, messages after the report cannot)
+    after = probe.efforts_after(len(probe.states), zone)
+    assert np.all(np.abs(after[:, 3]) <= ATOL), after[:, 3]
 
 
 @pytest.mark.timeout(150)
